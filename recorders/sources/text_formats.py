@@ -1,0 +1,119 @@
+"""Parsers for the plain-text files of RGB-D data sets (TUM lists and trajectories, 4x4 matrices).
+
+Every problem is a UserInputError naming the file and the line, never a traceback.
+"""
+
+from __future__ import annotations
+
+from decimal import Decimal, InvalidOperation
+from pathlib import Path
+
+import numpy as np
+
+from recorders import geometry
+from recorders.errors import UserInputError, require_file
+from recorders.trajectory import Trajectory
+
+
+def parse_stamp_ns(text: str) -> int:
+    """Seconds as written in a data set ("1341841873.273798") -> integer nanoseconds, exactly."""
+    try:
+        value = Decimal(text)
+    except InvalidOperation:
+        raise ValueError(f"not a timestamp: {text!r}") from None
+    if not value.is_finite() or value < 0:
+        raise ValueError(f"not a valid timestamp: {text!r}")
+    return int(value * 1_000_000_000)
+
+
+def _lines(path: Path) -> list[tuple[int, list[str]]]:
+    try:
+        text = path.read_text(encoding="utf-8")
+    except UnicodeDecodeError:
+        raise UserInputError(path, "is not a UTF-8 text file") from None
+    out = []
+    for n, line in enumerate(text.splitlines(), start=1):
+        line = line.strip()
+        if line and not line.startswith("#"):
+            out.append((n, line.replace(",", " ").split()))
+    return out
+
+
+def read_tum_list(path: str | Path) -> list[tuple[int, str]]:
+    """TUM rgb.txt / depth.txt: `timestamp filename` per line -> [(stamp_ns, filename)], sorted."""
+    p = require_file(path, "TUM file list")
+    out = []
+    for n, fields in _lines(p):
+        if len(fields) != 2:
+            raise UserInputError(p, f"line {n}: expected 'timestamp filename', got {len(fields)} fields")
+        try:
+            out.append((parse_stamp_ns(fields[0]), fields[1]))
+        except ValueError as exc:
+            raise UserInputError(p, f"line {n}: {exc}") from None
+    out.sort()
+    for (a, _), (b, _) in zip(out, out[1:]):
+        if a == b:
+            raise UserInputError(p, f"duplicate timestamp {a * 1e-9:.6f}")
+    return out
+
+
+def read_tum_trajectory(path: str | Path) -> Trajectory:
+    """TUM trajectory: `timestamp tx ty tz qx qy qz qw` per line (camera-to-world)."""
+    p = require_file(path, "TUM trajectory")
+    stamps, poses = [], []
+    for n, fields in _lines(p):
+        if len(fields) != 8:
+            raise UserInputError(p, f"line {n}: expected 8 values 'timestamp tx ty tz qx qy qz qw', got {len(fields)}")
+        try:
+            stamp = parse_stamp_ns(fields[0])
+            values = np.array([float(v) for v in fields[1:]])
+        except ValueError as exc:
+            raise UserInputError(p, f"line {n}: {exc}") from None
+        if not np.all(np.isfinite(values)):
+            raise UserInputError(p, f"line {n}: pose is not finite (NaN or inf)")
+        norm = np.linalg.norm(values[3:])
+        if not 0.5 < norm < 1.5:
+            raise UserInputError(p, f"line {n}: quaternion norm {norm:.3g} is not close to 1")
+        stamps.append(stamp)
+        poses.append(geometry.pose_matrix(values[:3], values[3:]))
+    if not stamps:
+        raise UserInputError(p, "contains no poses")
+    traj = Trajectory.from_lists(stamps, poses)
+    if np.any(np.diff(traj.stamps_ns) == 0):
+        raise UserInputError(p, "has duplicate timestamps")
+    return traj
+
+
+def read_matrix(path: str | Path, shape: tuple[int, int], what: str, allow_inf: bool = False) -> np.ndarray | None:
+    """A whitespace-separated matrix file (7-Scenes/ScanNet poses and intrinsics).
+
+    With `allow_inf`, a matrix of -inf/inf entries (ScanNet's mark for a lost pose) returns None."""
+    p = require_file(path, what)
+    rows = [fields for _, fields in _lines(p)]
+    try:
+        m = np.array([[float(v) for v in r] for r in rows], dtype=np.float64)
+    except ValueError:
+        raise UserInputError(p, f"{what} contains a value that is not a number") from None
+    if m.ndim != 2 or m.shape != shape:
+        got = "x".join(map(str, m.shape)) if m.ndim == 2 else "ragged rows"
+        raise UserInputError(p, f"{what} must be a {shape[0]}x{shape[1]} matrix, got {got}")
+    if allow_inf and np.all(np.isinf(m[:3])):
+        return None
+    if not np.all(np.isfinite(m)):
+        raise UserInputError(p, f"{what} is not finite (NaN or inf)")
+    return m
+
+
+def read_pose_matrix(path: str | Path, allow_inf: bool = False) -> np.ndarray | None:
+    """A 4x4 camera-to-world matrix; rejects non-rigid matrices."""
+    m = read_matrix(path, (4, 4), "pose", allow_inf=allow_inf)
+    if m is None:
+        return None
+    if not np.allclose(m[3], [0, 0, 0, 1], atol=1e-6):
+        raise UserInputError(path, "pose's last row is not 0 0 0 1")
+    r = m[:3, :3]
+    if not np.allclose(r @ r.T, np.eye(3), atol=1e-3):
+        raise UserInputError(path, "pose's rotation block is not orthonormal")
+    u, _, vt = np.linalg.svd(r)  # re-orthonormalise the 1e-3 slack away
+    m[:3, :3] = u @ vt
+    return m

@@ -1,0 +1,1 @@
+"""The `rnrnav` command line: thin mains over the library functions of recorders/workbench/analyses."""

@@ -1,0 +1,5 @@
+import sys
+
+from rnrnav.cli import main
+
+sys.exit(main())

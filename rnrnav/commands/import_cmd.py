@@ -1,0 +1,65 @@
+"""`rnrnav import {tum,7scenes,scannet,bag} PATH --out S.mcap`."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+
+from recorders.importing import ImportConfig, import_dataset
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser("import", help="convert a data set or ROS bag into a session (MCAP)",
+                       description="Convert a data set or ROS bag into a v1 session file.")
+    kinds = p.add_subparsers(dest="kind", required=True, metavar="KIND")
+    helps = {
+        "tum": "TUM RGB-D sequence folder (rgb.txt, depth.txt, groundtruth.txt)",
+        "7scenes": "7-Scenes sequence folder (frame-XXXXXX.color.png/.depth.png/.pose.txt)",
+        "scannet": "ScanNet SensReader export (color/, depth/, pose/, intrinsic/)",
+        "bag": "ROS 1 .bag, ROS 2 bag folder or MCAP (topics auto-detected)",
+    }
+    for kind, text in helps.items():
+        k = kinds.add_parser(kind, help=text, description=text)
+        k.add_argument("path", type=Path, help="input folder or file")
+        k.add_argument("--out", type=Path, help="session file to write (default: NAME.mcap in the current folder)")
+        k.add_argument("--color-format", choices=("jpeg", "png"), default="jpeg", help="jpeg (default) or png (lossless)")
+        k.add_argument("--jpeg-quality", type=int, default=95)
+        k.add_argument("--force", action="store_true", help="overwrite an existing output")
+        k.add_argument("--json", action="store_true", help="print the result as JSON")
+        if kind != "bag":
+            k.add_argument("--intrinsics", type=float, nargs=4, metavar=("FX", "FY", "CX", "CY"),
+                           help="override the data set's colour intrinsics")
+        if kind in ("7scenes", "scannet"):
+            k.add_argument("--rate", type=float, default=30.0, help="frame rate for the synthesised timestamps (Hz)")
+        if kind == "bag":
+            for name in ("color", "depth", "camera-info", "odom", "ground-truth"):
+                k.add_argument(f"--{name}-topic", default=None, help=f"{name.replace('-', ' ')} topic (default: auto-detect)")
+            k.add_argument("--odometry-only", action="store_true",
+                           help="allow a bag without camera topics (an odometry-only session, e.g. to merge later)")
+        k.set_defaults(run=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    out = args.out or Path(args.path.name.rstrip("/") + ".mcap")
+    bag_options = {}
+    if args.kind == "bag":
+        bag_options = {
+            "color_topic": args.color_topic, "depth_topic": args.depth_topic,
+            "camera_info_topic": args.camera_info_topic, "odom_topic": args.odom_topic,
+            "ground_truth_topic": args.ground_truth_topic, "odometry_only": args.odometry_only,
+        }
+    config = ImportConfig(
+        kind=args.kind, path=args.path, out=out, color_format=args.color_format,
+        jpeg_quality=args.jpeg_quality, intrinsics=tuple(args.intrinsics) if getattr(args, "intrinsics", None) else None,
+        rate_hz=getattr(args, "rate", 30.0), overwrite=args.force, bag_options=bag_options,
+    )
+    result = import_dataset(config)
+    if args.json:
+        json.dump(result.to_dict(), sys.stdout, indent=2)
+        print()
+    else:
+        counts = ", ".join(f"{t} {n}" for t, n in sorted(result.recording.counts.items()))
+        print(f"wrote {result.recording.path} ({result.recording.bytes_written / 1e6:.1f} MB): {counts}")
+    return 0
