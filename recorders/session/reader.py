@@ -57,7 +57,8 @@ class Association:
 class SessionReader:
     """Read access to one finished session file. Raises UserInputError for anything wrong with it."""
 
-    def __init__(self, path: str | Path) -> None:
+    def __init__(self, path: str | Path, require_session: bool = True) -> None:
+        """`require_session=False` also opens foreign MCAP files (then `info` is None)."""
         self.path = require_file(path, "session file")
         self._file = open(self.path, "rb")
         head = self._file.read(8)
@@ -76,20 +77,31 @@ class SessionReader:
             self.close()
             raise UserInputError(self.path, "MCAP has no summary (an unfinished recording?); salvage it with "
                                  f"`rnrnav recover {self.path} --out FIXED.mcap`")
-        self.info = self._read_info()
+        self.info = self._read_info(require_session)
         self.topic_types = {ch.topic: self.summary.schemas[ch.schema_id].name
                             for ch in self.summary.channels.values() if ch.schema_id in self.summary.schemas}
         stats = self.summary.statistics.channel_message_counts
         self.topic_counts = {ch.topic: int(stats.get(cid, 0)) for cid, ch in self.summary.channels.items()}
 
-    def _read_info(self) -> SessionInfo:
+    def metadata(self) -> dict[str, dict[str, str]]:
+        """All MCAP metadata records by name."""
         try:
-            records = list(self._reader.iter_metadata())
+            return {rec.name: dict(rec.metadata) for rec in self._reader.iter_metadata()}
         except (McapError, EOFError, ValueError) as exc:
+            self.close()
             raise UserInputError(self.path, f"cannot read MCAP metadata ({exc})") from None
-        for rec in records:
-            if rec.name == topics.METADATA_NAME:
-                return SessionInfo.from_metadata(dict(rec.metadata), str(self.path))
+
+    def _read_info(self, require_session: bool) -> SessionInfo | None:
+        meta = self.metadata()
+        if topics.METADATA_NAME in meta:
+            try:
+                return SessionInfo.from_metadata(meta[topics.METADATA_NAME], str(self.path))
+            except UserInputError:
+                self.close()
+                raise
+        if not require_session:
+            return None
+        self.close()
         raise UserInputError(self.path, f"not an rnrnav session (no '{topics.METADATA_NAME}' metadata record); "
                              "import a foreign bag or MCAP with `rnrnav import bag`")
 
@@ -219,22 +231,29 @@ class SessionReader:
         if not infos:
             raise UserInputError(self.path, f"session has no camera intrinsics ({topics.CAMERA_INFO})")
         info_stamps = np.array([i.stamp_ns for i in infos], dtype=np.int64)
-        c_of = {assoc.color_stamps_ns[i]: k for k, (i, _) in enumerate(assoc.frames)}
-        d_of = {assoc.depth_stamps_ns[j]: k for k, (_, j) in enumerate(assoc.frames)}
+        for k, cdata, ddata in self.paired_messages(assoc):
+            yield self._decode_frame(k, assoc, cdata, ddata, infos, info_stamps)
+
+    def paired_messages(self, assoc: Association) -> Iterator[tuple[int, bytes, bytes]]:
+        """(frame index, colour CDR, depth CDR) of the associated frames, in frame order, in one pass
+        over the file; only the few messages between the two halves of a pair are held in memory."""
+        c_of = {int(assoc.color_stamps_ns[i]): k for k, (i, _) in enumerate(assoc.frames)}
+        d_of = {int(assoc.depth_stamps_ns[j]): k for k, (_, j) in enumerate(assoc.frames)}
         got_c: dict[int, bytes] = {}
         got_d: dict[int, bytes] = {}
         ready: list[int] = []
         next_k = 0
         for topic, t, data in self.messages([topics.COLOR, topics.DEPTH]):
-            k = (c_of if topic == topics.COLOR else d_of).get(t)
+            is_color = topic == topics.COLOR
+            k = (c_of if is_color else d_of).get(t)
             if k is None:
                 continue
-            (got_c if topic == topics.COLOR else got_d)[k] = data
+            (got_c if is_color else got_d)[k] = data
             if k in got_c and k in got_d:
                 heapq.heappush(ready, k)
             while ready and ready[0] == next_k:
                 k = heapq.heappop(ready)
-                yield self._decode_frame(k, assoc, got_c.pop(k), got_d.pop(k), infos, info_stamps)
+                yield k, got_c.pop(k), got_d.pop(k)
                 next_k += 1
 
     def _decode_frame(self, k: int, assoc: Association, cdata: bytes, ddata: bytes,
