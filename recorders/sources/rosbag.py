@@ -1,0 +1,373 @@
+"""ROS 1 .bag files, ROS 2 bag folders and .mcap files as session samples, topics found by type.
+
+A bag is someone else's recording, so everything that can be wrong with it (missing file, corrupt
+data, an unknown encoding, an absent topic) is a UserInputError naming the bag: one line, exit 2.
+
+Pose topics are taken as they are: `ground_truth_topic` must hold *camera* poses in the world
+(camera-to-world, optical frame), as the session format defines them; other PoseStamped /
+PoseWithCovarianceStamped topics (e.g. /amcl_pose, usually a base pose in `map`) become named
+pose sources without any frame change.
+"""
+
+from __future__ import annotations
+
+import re
+import struct
+from collections import deque
+from contextlib import contextmanager
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Iterator
+
+import cv2
+import numpy as np
+from rosbags.highlevel import AnyReader, AnyReaderError
+from rosbags.rosbag1 import ReaderError as Bag1Error
+from rosbags.rosbag2 import ReaderError as Bag2Error
+from rosbags.serde import SerdeError
+
+from recorders import geometry
+from recorders.errors import UserInputError
+from recorders.messages import (CameraSample, ColorSample, DepthSample, OdometrySample, PoseSample, Sample,
+                                StaticTransformSample)
+from recorders.session import codec, topics
+from recorders.session.info import SessionInfo
+
+IMAGE, COMPRESSED = "sensor_msgs/msg/Image", "sensor_msgs/msg/CompressedImage"
+CAMERA_INFO, ODOMETRY, TF = "sensor_msgs/msg/CameraInfo", "nav_msgs/msg/Odometry", "tf2_msgs/msg/TFMessage"
+POSE_TYPES = ("geometry_msgs/msg/PoseStamped", "geometry_msgs/msg/PoseWithCovarianceStamped")
+COLOR_ENCODINGS = {"rgb8": (3, -1), "bgr8": (3, cv2.COLOR_BGR2RGB),
+                   "rgba8": (4, cv2.COLOR_RGBA2RGB), "bgra8": (4, cv2.COLOR_BGRA2RGB), "mono8": (1, cv2.COLOR_GRAY2RGB)}
+DEPTH_ENCODINGS = ("16UC1", "mono16", "32FC1")
+# What rosbags (and the decompressors under it) raise on truncated or garbage input.
+_BAG_ERRORS = (AnyReaderError, Bag1Error, Bag2Error, SerdeError, struct.error, EOFError, OSError, ValueError,
+               KeyError, IndexError, AssertionError, UnicodeDecodeError)
+_MAGIC = {b"\xff\xd8\xff": "jpeg", b"\x89PNG": "png"}
+
+
+def _frame(name: str) -> str:
+    return name.lstrip("/")  # ROS 1 frame ids may carry a leading slash
+
+
+def _stamp(msg: Any, log_ns: int) -> int:
+    """Header stamp (sensor time); the bag's log time for messages that left it zero."""
+    t = codec.stamp_ns_of(msg.header)
+    return t if t > 0 else int(log_ns)
+
+
+def _pixels(msg: Any, dtype: Any, channels: int) -> np.ndarray:
+    """sensor_msgs/Image payload -> (H, W[, C]) array, honouring step and endianness."""
+    h, w = int(msg.height), int(msg.width)
+    dt = np.dtype(dtype).newbyteorder(">" if msg.is_bigendian else "<")
+    row = w * channels * dt.itemsize
+    step = int(msg.step) or row
+    raw = np.asarray(msg.data, dtype=np.uint8).reshape(-1)
+    if h == 0 or w == 0 or step < row or raw.size < h * step:
+        raise ValueError(f"{w}x{h} image ({msg.encoding}) with step {step} has only {raw.size} bytes")
+    img = np.ascontiguousarray(raw[: h * step].reshape(h, step)[:, :row]).view(dt)
+    return img.reshape((h, w, channels) if channels > 1 else (h, w))
+
+
+def decode_color(msg: Any, msgtype: str) -> ColorSample:
+    """Image (colour encodings) or CompressedImage (JPEG/PNG) -> ColorSample; compressed bytes
+    are kept for pass-through after one decode that proves they are an image."""
+    if msgtype == IMAGE:
+        if msg.encoding not in COLOR_ENCODINGS:
+            raise ValueError(f"unknown colour encoding {msg.encoding!r} (expected {', '.join(COLOR_ENCODINGS)})")
+        channels, conversion = COLOR_ENCODINGS[msg.encoding]
+        img = _pixels(msg, np.uint8, channels)
+        rgb = img if conversion < 0 else cv2.cvtColor(img, conversion)
+        return ColorSample(0, rgb=np.ascontiguousarray(rgb))
+    data = np.asarray(msg.data, dtype=np.uint8).tobytes()
+    rgb = codec.decode_color(data)
+    if rgb is None:
+        raise ValueError(f"compressed colour image (format {msg.format!r}) is not a decodable JPEG/PNG")
+    fmt = next((f for magic, f in _MAGIC.items() if data.startswith(magic)), None)
+    return ColorSample(0, rgb=rgb, encoded=data if fmt else None, encoded_format=fmt)
+
+
+def metres_to_mm(depth_m: np.ndarray) -> np.ndarray:
+    """Float metres -> uint16 millimetres; NaN, inf, <= 0 and beyond 65.535 m become 0 (no reading)."""
+    with np.errstate(invalid="ignore", over="ignore"):
+        mm = np.rint(np.asarray(depth_m, dtype=np.float64) * 1000.0)
+        ok = np.isfinite(mm) & (mm > 0) & (mm <= 65535)
+    return np.where(ok, mm, 0).astype(np.uint16)
+
+
+def decode_depth(msg: Any, msgtype: str) -> np.ndarray:
+    """Image 16UC1/mono16 (mm) or 32FC1 (m), or CompressedImage compressedDepth -> uint16 mm."""
+    if msgtype == IMAGE:
+        if msg.encoding in ("16UC1", "mono16"):
+            return _pixels(msg, np.uint16, 1).astype(np.uint16)
+        if msg.encoding == "32FC1":
+            return metres_to_mm(_pixels(msg, np.float32, 1))
+        raise ValueError(f"unknown depth encoding {msg.encoding!r} (expected {', '.join(DEPTH_ENCODINGS)} "
+                         "or a compressedDepth CompressedImage)")
+    fmt = str(msg.format)
+    encoding = fmt.split(";")[0].strip()
+    data = np.asarray(msg.data, dtype=np.uint8).reshape(-1)
+    qa = qb = 0.0
+    if "compresseddepth" in fmt.lower():  # image_transport compressed_depth: ConfigHeader then PNG
+        if "rvl" in fmt.lower() or data.size <= 12:
+            raise ValueError(f"unsupported or empty depth encoding {fmt!r} (expected compressedDepth PNG)")
+        _, qa, qb = struct.unpack("<iff", data[:12].tobytes())
+        data = data[12:]
+    png = cv2.imdecode(data, cv2.IMREAD_UNCHANGED)
+    if png is None or png.dtype != np.uint16 or png.ndim != 2:
+        raise ValueError(f"depth encoding {fmt!r}: the payload is not a 16-bit single-channel PNG")
+    if encoding == "32FC1":  # inverse-depth quantisation, 0 = no reading
+        value = png.astype(np.float64)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            return metres_to_mm(np.where(png > 0, qa / (value - qb), 0.0))
+    if encoding in ("16UC1", "mono16") or ";" not in fmt:
+        return png
+    raise ValueError(f"unknown depth encoding {fmt!r} (expected 16UC1 or 32FC1 compressedDepth)")
+
+
+def _pose(msg: Any) -> np.ndarray:
+    """PoseStamped, PoseWithCovarianceStamped or Odometry -> (4, 4)."""
+    return codec.pose_of(getattr(msg.pose, "pose", msg.pose))
+
+
+def _chain(edges: dict[tuple[str, str], np.ndarray], start: str, goal: str) -> np.ndarray | None:
+    """T_start_goal through the TF tree (edges parent->child, walked either way), None if unconnected."""
+    graph: dict[str, list[tuple[str, np.ndarray]]] = {}
+    for (parent, child), T in edges.items():
+        graph.setdefault(parent, []).append((child, T))
+        graph.setdefault(child, []).append((parent, geometry.invert(T)))
+    reached, todo = {start: np.eye(4)}, deque([start])
+    while todo:
+        f = todo.popleft()
+        if f == goal:
+            return reached[f]
+        for nxt, T in graph.get(f, ()):
+            if nxt not in reached:
+                reached[nxt] = reached[f] @ T
+                todo.append(nxt)
+    return None
+
+
+def _rank_color(topic: str, msgtype: str) -> tuple:
+    return (not re.search("colou?r|rgb", topic), "depth" in topic, msgtype == COMPRESSED, topic)
+
+
+def _rank_depth(topic: str, msgtype: str) -> tuple:
+    return ("depth" not in topic, not re.search("align|regist", topic), msgtype == COMPRESSED, topic)
+
+
+@dataclass(frozen=True)
+class BagSource:
+    """Samples of one ROS bag/MCAP in log-time order; topics auto-detected unless given."""
+
+    path: Path
+    color_topic: str | None = None
+    depth_topic: str | None = None
+    camera_info_topic: str | None = None
+    odom_topic: str | None = None
+    ground_truth_topic: str | None = None
+    odometry_only: bool = False
+    _plan: dict[str, Any] = field(init=False, repr=False, compare=False)
+
+    def __post_init__(self) -> None:
+        if not Path(self.path).exists():
+            raise UserInputError(self.path, "no such bag file or folder")
+        with self._open() as reader:
+            object.__setattr__(self, "_plan", self._make_plan(reader))
+
+    @contextmanager
+    def _open(self) -> Iterator[AnyReader]:
+        try:
+            reader = AnyReader([Path(self.path)], default_typestore=codec.TYPESTORE)
+            reader.open()
+        except _BAG_ERRORS as exc:
+            raise UserInputError(self.path, f"not a readable ROS bag or MCAP ({exc})") from None
+        try:
+            yield reader
+        finally:
+            reader.close()
+
+    def _read(self, reader: AnyReader, names: set[str]) -> Iterator[tuple[str, str, int, Any]]:
+        """(topic, type, log time, message) of the named topics, read errors made one-line."""
+        conns = [c for c in reader.connections if c.topic in names]
+        if not conns:
+            return
+        try:
+            for conn, log_ns, raw in reader.messages(connections=conns):
+                yield conn.topic, conn.msgtype, log_ns, reader.deserialize(raw, conn.msgtype)
+        except _BAG_ERRORS as exc:
+            raise UserInputError(self.path, f"corrupt or truncated bag ({type(exc).__name__}: {exc})") from None
+
+    def _first(self, reader: AnyReader, topic: str) -> Any:
+        return next((m for *_, m in self._read(reader, {topic})), None)
+
+    def _fail(self, problem: str, types: dict[str, str]) -> UserInputError:
+        listing = ", ".join(f"{t} [{ty.replace('/msg/', '/')}]" for t, ty in sorted(types.items())) or "none"
+        return UserInputError(self.path, f"{problem} (topics: {listing})")
+
+    def _make_plan(self, reader: AnyReader) -> dict[str, Any]:
+        types = {name: info.msgtype or "?" for name, info in reader.topics.items()}
+        given = {"color": self.color_topic, "depth": self.depth_topic, "info": self.camera_info_topic,
+                 "odom": self.odom_topic, "gt": self.ground_truth_topic}
+        for role, topic in given.items():
+            if topic is not None and topic not in types:
+                raise self._fail(f"no topic {topic!r} in the bag", types)
+        want = {"color": (IMAGE, COMPRESSED), "depth": (IMAGE, COMPRESSED), "info": (CAMERA_INFO,),
+                "odom": (ODOMETRY,), "gt": POSE_TYPES + (ODOMETRY,)}
+        for role, topic in given.items():
+            if topic is not None and types[topic] not in want[role]:
+                raise self._fail(f"topic {topic} is a {types[topic]}, expected {' or '.join(want[role])}", types)
+        plan: dict[str, Any] = {"types": types, "first": {}, **given}
+        if plan["odom"] is None:
+            plan["odom"] = min((t for t, ty in types.items() if ty == ODOMETRY), key=lambda t: (t != "/odom", t),
+                               default=None)
+        plan["poses"] = sorted(t for t, ty in types.items() if ty in POSE_TYPES and t != plan["gt"])
+        if self.odometry_only:
+            plan["color"] = plan["depth"] = plan["info"] = None
+            if plan["odom"] is None:
+                raise self._fail("no odometry topic (nav_msgs/Odometry) for an --odometry-only import", types)
+        else:
+            self._find_camera(reader, plan)
+        for role in ("color", "depth", "info", "odom"):
+            if plan[role] is not None:
+                plan["first"][role] = self._first(reader, plan[role])
+        if not self.odometry_only:
+            if plan["first"]["info"] is None:
+                raise UserInputError(self.path, f"camera_info topic {plan['info']} has no messages")
+            for role, decode in (("color", decode_color), ("depth", decode_depth)):
+                msg = plan["first"][role]
+                if msg is None:
+                    raise UserInputError(self.path, f"topic {plan[role]} has no messages")
+                try:
+                    decode(msg, types[plan[role]])
+                except ValueError as exc:
+                    raise UserInputError(self.path, f"{role} topic {plan[role]}: {exc}") from None
+        return plan
+
+    def _find_camera(self, reader: AnyReader, plan: dict[str, Any]) -> None:
+        """Colour, depth and camera_info topics by message type and first message's encoding."""
+        types = plan["types"]
+        images = {t: ty for t, ty in types.items() if ty in (IMAGE, COMPRESSED) and t not in (plan["color"], plan["depth"])}
+        color, depth, named_depth = [], [], []
+        for t, ty in images.items():
+            msg = self._first(reader, t)
+            if msg is None:
+                continue
+            kind = msg.encoding if ty == IMAGE else str(msg.format)
+            packed_depth = ty == COMPRESSED and "compresseddepth" in kind.lower()
+            if (ty == IMAGE and kind in COLOR_ENCODINGS) or (ty == COMPRESSED and not packed_depth and "depth" not in t):
+                color.append(t)
+            elif (ty == IMAGE and kind in DEPTH_ENCODINGS) or packed_depth:
+                depth.append(t)
+            elif "depth" in t:
+                named_depth.append(t)  # an unknown encoding: chosen only so the error can name it
+        if plan["depth"] is None:
+            plan["depth"] = min(depth or named_depth, key=lambda t: _rank_depth(t, types[t]), default=None)
+        if plan["color"] is None:
+            plan["color"] = min(color, key=lambda t: _rank_color(t, types[t]), default=None)
+        missing = [r for r in ("depth", "color") if plan[r] is None]
+        if missing:
+            what = {"depth": "depth topic (Image 16UC1/mono16/32FC1 or CompressedImage compressedDepth)",
+                    "color": "colour topic (Image rgb8/bgr8/rgba8/bgra8/mono8 or CompressedImage)"}
+            raise self._fail("no " + " and no ".join(what[r] for r in missing) +
+                             "; name it with --depth-topic/--color-topic, or import odometry alone with "
+                             "--odometry-only", types)
+        if plan["info"] is None:
+            ns = plan["color"].strip("/").split("/")
+            infos = [t for t, ty in types.items() if ty == CAMERA_INFO]
+
+            def shared_prefix(t: str) -> int:
+                parts = t.strip("/").split("/")
+                return next((i for i, (a, b) in enumerate(zip(ns, parts)) if a != b), min(len(ns), len(parts)))
+
+            plan["info"] = min(infos, key=lambda t: (-shared_prefix(t), t), default=None)
+            if plan["info"] is None:
+                raise self._fail("no camera_info topic (sensor_msgs/CameraInfo); the colour intrinsics are needed",
+                                 types)
+
+    def _static_transform(self, reader: AnyReader) -> np.ndarray:
+        """base_link -> colour frame through static TF (/tf_static, or /tf edges that never change)."""
+        plan = self._plan
+        goal = _frame(plan["first"]["color"].header.frame_id)
+        odom = plan["first"].get("odom")
+        starts = ([_frame(odom.child_frame_id)] if odom is not None and odom.child_frame_id else []) + ["base_link"]
+        for topic in ("/tf_static", "/tf"):
+            if plan["types"].get(topic) != TF or not goal:
+                continue
+            edges: dict[tuple[str, str], np.ndarray] = {}
+            varying: set[tuple[str, str]] = set()
+            for *_, msg in self._read(reader, {topic}):
+                for tf in msg.transforms:
+                    key, T = (_frame(tf.header.frame_id), _frame(tf.child_frame_id)), codec.transform_of(tf.transform)
+                    if topic == "/tf" and key in edges and not np.allclose(edges[key], T, atol=1e-6):
+                        varying.add(key)
+                    edges[key] = T
+            edges = {k: v for k, v in edges.items() if k not in varying}
+            for start in starts:
+                T = _chain(edges, start, goal)
+                if T is not None and geometry.is_finite_pose(T):
+                    return T
+        return np.eye(4)
+
+    def info(self) -> SessionInfo:
+        plan = self._plan
+        robot = "jackal" if any(t.startswith("/jackal") for t in plan["types"]) else "unknown"
+        used = ", ".join(f"{r}={plan[r]}" for r in ("color", "depth", "info", "odom", "gt") if plan[r])
+        return SessionInfo(source_kind="bag", robot=robot, camera_model="pinhole", source=str(self.path),
+                           description=f"ROS bag import: {used}; poses: {', '.join(plan['poses']) or 'none'}")
+
+    def samples(self) -> Iterator[Sample | tuple[Sample, ...]]:
+        plan = self._plan
+        roles = {plan[r]: r for r in ("color", "depth", "info", "odom", "gt") if plan[r]}
+        roles.update({t: "pose" for t in plan["poses"]})
+        with self._open() as reader:
+            if plan["color"] is not None:
+                stamp = _stamp(plan["first"]["color"], 0)
+                yield StaticTransformSample(stamp, self._static_transform(reader))
+            info, size = plan["first"].get("info"), None
+            for topic, msgtype, log_ns, msg in self._read(reader, set(roles)):
+                role, stamp = roles[topic], _stamp(msg, log_ns)
+                if role == "info":
+                    info = msg
+                elif role in ("odom", "gt", "pose"):
+                    T = codec.pose_of(msg.pose.pose) if role == "odom" else _pose(msg)
+                    if not geometry.is_finite_pose(T):
+                        continue  # an uninitialised pose (zero quaternion) carries no information
+                    if role == "odom":
+                        tw = msg.twist.twist
+                        yield OdometrySample(stamp, T, np.array([tw.linear.x, tw.linear.y, tw.linear.z]),
+                                             np.array([tw.angular.x, tw.angular.y, tw.angular.z]))
+                    else:
+                        yield PoseSample(stamp, topics.GROUND_TRUTH_SOURCE if role == "gt" else _source_name(topic), T)
+                else:
+                    try:
+                        sample = (decode_color(msg, msgtype) if role == "color"
+                                  else DepthSample(stamp, decode_depth(msg, msgtype)))
+                    except ValueError as exc:
+                        raise UserInputError(self.path, f"{role} topic {topic} at {stamp} ns: {exc}") from None
+                    hw = (sample.rgb if role == "color" else sample.depth_mm).shape[:2]
+                    size = size or hw
+                    if hw != size:
+                        raise UserInputError(self.path, f"{role} image on {topic} is {hw[1]}x{hw[0]} but the first "
+                                             f"image was {size[1]}x{size[0]}; depth must be registered to colour")
+                    if role == "depth":
+                        yield sample
+                    else:
+                        yield (self._camera(info, stamp, hw), ColorSample(stamp, sample.rgb, sample.encoded,
+                                                                           sample.encoded_format))
+
+    def _camera(self, msg: Any, stamp: int, hw: tuple[int, int]) -> CameraSample:
+        """CameraInfo (ROS 2 `k`/`d`, ROS 1 `K`/`D`) -> CameraSample for an image of size `hw`."""
+        K = np.asarray(getattr(msg, "k", getattr(msg, "K", None)), dtype=np.float64).reshape(3, 3)
+        dist = tuple(float(x) for x in getattr(msg, "d", getattr(msg, "D", ())))
+        if (msg.width, msg.height) not in ((0, 0), (hw[1], hw[0])):
+            raise UserInputError(self.path, f"camera_info {self._plan['info']} is for {msg.width}x{msg.height} "
+                                 f"images but the colour images are {hw[1]}x{hw[0]}")
+        if not np.all(np.isfinite(K)) or K[0, 0] <= 0 or K[1, 1] <= 0:
+            raise UserInputError(self.path, f"camera_info {self._plan['info']} has no valid intrinsics (K={K.ravel()})")
+        return CameraSample(stamp, K, hw[1], hw[0], dist or (0.0,) * 5)
+
+
+def _source_name(topic: str) -> str:
+    """A pose topic as a session pose-source name: [A-Za-z0-9_-] only, never 'ground_truth'."""
+    name = re.sub(r"[^A-Za-z0-9_-]", "_", topic.strip("/")) or "pose"
+    return name + "_topic" if name == topics.GROUND_TRUTH_SOURCE else name
