@@ -116,7 +116,7 @@ def _copy(reader: StreamReader, writer: Writer, result: RecoverResult, counting:
             channel_ids[rec.id] = writer.register_channel(rec.topic, rec.message_encoding,
                                                           schema_ids.get(rec.schema_id, 0), dict(rec.metadata))
 
-    it = reader.records()
+    it = iter(reader.records)
     while True:
         try:
             rec = next(it)

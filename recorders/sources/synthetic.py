@@ -76,26 +76,23 @@ class SyntheticSource:
         base_rgb = np.clip(base_rgb.astype(np.int16) + rng.integers(0, 40, base_rgb.shape), 0, 255).astype(np.uint8)
         K = self.K()
         yield StaticTransformSample(T0_NS, T_BASE_CAMERA)
-        frame_dt, odom_dt = 1.0 / self.rate_hz, 1.0 / self.odom_rate_hz
-        next_frame = next_odom = 0.0
-        i = 0
+        i = j = 0  # frame and odometry counters: stamps are i / rate exactly, no drift from summing
         wall0 = time.perf_counter()
-        while self.seconds <= 0 or min(next_frame, next_odom) < self.seconds:
-            if next_odom <= next_frame:
-                t = next_odom
-                stamp = T0_NS + int(round(t * 1e9))
-                yield OdometrySample(stamp, self.base_pose(t), np.array([self.speed_mps, 0, 0]),
-                                     np.array([0, 0, self.speed_mps / self.radius_m]))
-                next_odom += odom_dt
+        while True:
+            t_frame, t_odom = i / self.rate_hz, j / self.odom_rate_hz
+            if 0 < self.seconds <= min(t_frame, t_odom):
+                return
+            if t_odom <= t_frame:
+                yield OdometrySample(T0_NS + int(round(t_odom * 1e9)), self.base_pose(t_odom),
+                                     np.array([self.speed_mps, 0, 0]), np.array([0, 0, self.speed_mps / self.radius_m]))
+                j += 1
                 continue
-            t = next_frame
             if self.realtime:
-                delay = wall0 + t - time.perf_counter()
+                delay = wall0 + t_frame - time.perf_counter()
                 if delay > 0:
                     time.sleep(delay)
-            stamp = T0_NS + int(round(t * 1e9))
+            stamp = T0_NS + int(round(t_frame * 1e9))
             rgb, depth = self._images(i, rng, base_rgb)
             yield (CameraSample(stamp, K, self.width, self.height), ColorSample(stamp, rgb=rgb), DepthSample(stamp, depth))
-            yield PoseSample(stamp, "ground_truth", self.base_pose(t) @ T_BASE_CAMERA)
+            yield PoseSample(stamp, "ground_truth", self.base_pose(t_frame) @ T_BASE_CAMERA)
             i += 1
-            next_frame += frame_dt
