@@ -60,7 +60,8 @@ from recorders.session import topics  # noqa: E402
 from recorders.session.info import SessionInfo  # noqa: E402
 from recorders.session.reader import SessionReader  # noqa: E402
 from recorders.sources.image_files import depth_sample  # noqa: E402
-from recorders.sources.synthetic import T0_NS, SyntheticSource  # noqa: E402
+from recorders.sources.synthetic import T0_NS, T_BASE_CAMERA, SyntheticSource  # noqa: E402
+from recorders.sources.tum import TumSource  # noqa: E402
 from recorders.sources.text_formats import read_tum_list  # noqa: E402
 
 DEFAULT_FRAMES = REPO.parent / "shared" / "data" / "tum_fr3_teddy_200"
@@ -68,7 +69,6 @@ N_FRAMES = 60
 FRAME_HZ = 30.0
 ODOM_HZ = 50.0
 LIVE_SECONDS = 5.0
-TUM_FR3_K = np.array([[535.4, 0.0, 320.1], [0.0, 539.2, 247.6], [0.0, 0.0, 1.0]])
 
 GOAL_RTF = 3.0
 GOAL_DROPS = 0
@@ -120,27 +120,25 @@ def load_synthetic_frames(n: int) -> tuple[list[np.ndarray], list[np.ndarray]]:
     return rgbs, mms
 
 
-def load_frames(frames_from: Path | None) -> tuple[list[np.ndarray], list[np.ndarray], str]:
+def load_frames(frames_from: Path | None) -> tuple[list[np.ndarray], list[np.ndarray], np.ndarray, str]:
     root = frames_from if frames_from is not None else DEFAULT_FRAMES
     if (root / "rgb.txt").is_file() and (root / "depth.txt").is_file():
         rgbs, mms = load_tum_frames(root, N_FRAMES)
         h, w = rgbs[0].shape[:2]
-        return rgbs, mms, f"real Kinect frames: first {len(rgbs)} colour+depth of {root} ({w}x{h})"
+        K = TumSource(root).camera()[0]  # the folder's published calibration (fr1/fr2/fr3)
+        return rgbs, mms, K, f"real Kinect frames: first {len(rgbs)} colour+depth of {root} ({w}x{h})"
     if frames_from is not None:
         raise SystemExit(f"--frames-from {frames_from}: no rgb.txt/depth.txt there")
     rgbs, mms = load_synthetic_frames(N_FRAMES)
     h, w = rgbs[0].shape[:2]
-    return rgbs, mms, f"synthetic images from recorders.sources.synthetic ({len(rgbs)} frames, {w}x{h}); {root} absent"
+    return rgbs, mms, SyntheticSource(width=w, height=h).K(), f"synthetic images from recorders.sources.synthetic ({len(rgbs)} frames, {w}x{h}); {root} absent"
 
 
-def build_items(rgbs: list[np.ndarray], mms: list[np.ndarray], seconds: float) -> list[tuple[float, Sample | tuple]]:
+def build_items(rgbs: list[np.ndarray], mms: list[np.ndarray], K: np.ndarray, seconds: float) -> list[tuple[float, Sample | tuple]]:
     """(stream time s, item) in time order: 30 Hz frames + ground truth, 50 Hz odometry. Images are
     shared references to the loaded frames, cycled; poses follow SyntheticSource's circle."""
     motion = SyntheticSource()
-    from recorders.sources.synthetic import T_BASE_CAMERA
-
     h, w = rgbs[0].shape[:2]
-    K = TUM_FR3_K if (w, h) == (640, 480) else motion.K()
     v, omega = np.array([motion.speed_mps, 0.0, 0.0]), np.array([0.0, 0.0, motion.speed_mps / motion.radius_m])
     out: list[tuple[float, Sample | tuple]] = [(0.0, StaticTransformSample(T0_NS, T_BASE_CAMERA))]
     n_frames = int(np.ceil(seconds * FRAME_HZ - 1e-9))
@@ -239,10 +237,10 @@ def main(argv: list[str] | None = None) -> int:
 
     cpu = pin_to_one_core()
     print(f"cpu:   {cpu}")
-    rgbs, mms, input_desc = load_frames(args.frames_from)
+    rgbs, mms, K, input_desc = load_frames(args.frames_from)
     print(f"input: {input_desc}")
     seconds = float(args.seconds)
-    items = build_items(rgbs, mms, seconds)
+    items = build_items(rgbs, mms, K, seconds)
     offered = sum(1 for _, it in items if isinstance(it, tuple))
     live_s = min(seconds, LIVE_SECONDS)
     live_items = [(t, it) for t, it in items if t < live_s]
@@ -289,7 +287,10 @@ def main(argv: list[str] | None = None) -> int:
     print("  ".join(h.ljust(w) for h, w in zip(head, widths)).rstrip())
     for r in rows:
         print("  ".join(c.ljust(w) for c, w in zip(r, widths)).rstrip())
-    print(f"\nread file: capacity run ({cap['frames_written']} frames, {raw['messages']} messages, "
+    print("\nnotes: the fast live=True feed has no sensor to wait for, so the recorder drops every frame that finds its\n"
+          "       queue full; its real-time factor counts offered seconds, 'frames written / wall' what reached disk.\n"
+          "       The live=False run waits instead of dropping: that is the writer's sustained rate.")
+    print(f"read file: capacity run ({cap['frames_written']} frames, {raw['messages']} messages, "
           f"{raw['payload_mb']:.1f} MB payload in {cap['file_mb']:.1f} MB file)")
 
     figures = {
