@@ -21,10 +21,7 @@ from typing import Any, Iterator
 
 import cv2
 import numpy as np
-from rosbags.highlevel import AnyReader, AnyReaderError
-from rosbags.rosbag1 import ReaderError as Bag1Error
-from rosbags.rosbag2 import ReaderError as Bag2Error
-from rosbags.serde import SerdeError
+from rosbags.highlevel import AnyReader
 
 from recorders import geometry
 from recorders.errors import UserInputError
@@ -39,9 +36,9 @@ POSE_TYPES = ("geometry_msgs/msg/PoseStamped", "geometry_msgs/msg/PoseWithCovari
 COLOR_ENCODINGS = {"rgb8": (3, -1), "bgr8": (3, cv2.COLOR_BGR2RGB),
                    "rgba8": (4, cv2.COLOR_RGBA2RGB), "bgra8": (4, cv2.COLOR_BGRA2RGB), "mono8": (1, cv2.COLOR_GRAY2RGB)}
 DEPTH_ENCODINGS = ("16UC1", "mono16", "32FC1")
-# What rosbags (and the decompressors under it) raise on truncated or garbage input.
-_BAG_ERRORS = (AnyReaderError, Bag1Error, Bag2Error, SerdeError, struct.error, EOFError, OSError, ValueError,
-               KeyError, IndexError, AssertionError, UnicodeDecodeError)
+# Anything rosbags or its decompressors (zstd, lz4, bz2) raise while parsing a bag means the
+# bag is damaged or not a bag; only those calls are wrapped, so our own bugs still surface.
+_BAG_ERRORS = (Exception,)
 _MAGIC = {b"\xff\xd8\xff": "jpeg", b"\x89PNG": "png"}
 
 

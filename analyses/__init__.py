@@ -1,0 +1,1 @@
+"""Analyses: metrics, experiment runners and reports over sessions and maps."""

@@ -1,0 +1,1 @@
+"""Workbench: RNR-Map++ (encoder, registration, renderer), localization and navigation."""
