@@ -8,14 +8,13 @@ recorders.sources.synthetic when the folder is absent. They are cycled into `sec
 RGB-D (CameraSample + ColorSample(rgb) + DepthSample as one frame tuple) plus 50 Hz odometry and a
 ground-truth pose per frame, with stamps advancing as if live.
 
-Write, scenario "fast": every item is built before timing and fed without sleeping into
-`record(..., RecorderConfig(live=True))`. A live recorder drops a whole frame when the writer
-thread's queue is full, so any drops here mean the writer is slower than the producer (which has
-no sensor to wait for); real-time factor = recorded seconds / wall seconds.
-Write, scenario "live": the same items paced at exactly real time for min(seconds, 5) s; drops there
-are what a real camera would lose.
-Write, scenario "capacity": the fast feed with live=False (the producer waits for room instead of
-dropping), which gives the writer's sustained rate with every frame written.
+Write, scenario "capacity": every item is built before timing and fed without sleeping into
+`record(..., RecorderConfig(live=False))` (the producer waits for room instead of dropping): the
+writer's sustained rate with every frame written; real-time factor = recorded s / wall s.
+Write, scenario "3x live": the whole stream paced at three times real time into a live recorder
+(live=True drops whole frames when the writer thread's queue is full): zero drops here means the
+goal (>= 3x real time, zero drops) holds for a sensor that does not wait.
+Write, scenario "1x live": the first min(seconds, 5) s paced at exactly real time, like a camera.
 
 Read on the file written by the capacity run (every frame present): (a) raw messages of every topic
 through SessionReader.messages (payload MB/s and file MB/s); (b) SessionReader.frames(), decoded
@@ -156,11 +155,11 @@ def build_items(rgbs: list[np.ndarray], mms: list[np.ndarray], K: np.ndarray, se
     return out
 
 
-def paced(items: list[tuple[float, Sample | tuple]]) -> Iterator[Sample | tuple]:
-    """Yield each item at its stream time (sleeping), like a live driver."""
+def paced(items: list[tuple[float, Sample | tuple]], speed: float = 1.0) -> Iterator[Sample | tuple]:
+    """Yield each item at its stream time divided by `speed` (sleeping), like a live driver."""
     wall0 = time.perf_counter()
     for t, item in items:
-        delay = wall0 + t - time.perf_counter()
+        delay = wall0 + t / speed - time.perf_counter()
         if delay > 0:
             time.sleep(delay)
         yield item
@@ -250,7 +249,7 @@ def main(argv: list[str] | None = None) -> int:
 
     with tempfile.TemporaryDirectory(prefix="rnrnav-bench-") as tmp:
         tmp = Path(tmp)
-        res, wall = timed_record((it for _, it in items), tmp / "fast.mcap", live=True)
+        res, wall = timed_record(paced(items, GOAL_RTF), tmp / "fast.mcap", live=True)
         fast = write_figures(res, wall, seconds, offered)
         res, wall = timed_record(paced(live_items), tmp / "live.mcap", live=True)
         live = write_figures(res, wall, live_s, live_offered)
@@ -261,18 +260,14 @@ def main(argv: list[str] | None = None) -> int:
         dec = read_frames(path)
 
     rows = [
-        ("write, fast feed, live=True", "real-time factor", f"{fast['rtf']:.2f}x", f">= {GOAL_RTF:g}x",
-         verdict(fast["rtf"], GOAL_RTF)),
-        ("", "dropped frames", f"{fast['dropped_frames']} of {offered}", f"{GOAL_DROPS}",
-         verdict(fast["dropped_frames"], GOAL_DROPS, higher_is_better=False)),
-        ("", "frames written / wall", f"{fast['written_rtf']:.2f}x real time", f">= {GOAL_RTF:g}x",
-         verdict(fast["written_rtf"], GOAL_RTF)),
-        ("", "wall / file / rate", f"{fast['wall_s']:.2f} s, {fast['file_mb']:.1f} MB, {fast['write_mb_s']:.1f} MB/s", "", ""),
-        (f"write, paced live {live_s:g} s", "dropped frames", f"{live['dropped_frames']} of {live_offered}",
-         f"{GOAL_DROPS}", verdict(live["dropped_frames"], GOAL_DROPS, higher_is_better=False)),
-        ("write, fast feed, live=False", "real-time factor", f"{cap['rtf']:.2f}x (all frames)", f">= {GOAL_RTF:g}x",
+        ("write, capacity, live=False", "real-time factor", f"{cap['rtf']:.2f}x (all frames)", f">= {GOAL_RTF:g}x",
          verdict(cap["rtf"], GOAL_RTF)),
         ("", "wall / file / rate", f"{cap['wall_s']:.2f} s, {cap['file_mb']:.1f} MB, {cap['write_mb_s']:.1f} MB/s", "", ""),
+        (f"write, paced {GOAL_RTF:g}x live", "dropped frames", f"{fast['dropped_frames']} of {offered}", f"{GOAL_DROPS}",
+         verdict(fast["dropped_frames"], GOAL_DROPS, higher_is_better=False)),
+        ("", "wall / file", f"{fast['wall_s']:.2f} s, {fast['file_mb']:.1f} MB", "", ""),
+        (f"write, paced live {live_s:g} s", "dropped frames", f"{live['dropped_frames']} of {live_offered}",
+         f"{GOAL_DROPS}", verdict(live["dropped_frames"], GOAL_DROPS, higher_is_better=False)),
         ("read raw messages", "payload MB/s", f"{raw['raw_read_mb_s']:.1f}", f">= {GOAL_READ_MB_S:g}",
          verdict(raw["raw_read_mb_s"], GOAL_READ_MB_S)),
         ("", "file MB/s", f"{raw['raw_read_file_mb_s']:.1f}", f">= {GOAL_READ_MB_S:g}",
@@ -287,17 +282,16 @@ def main(argv: list[str] | None = None) -> int:
     print("  ".join(h.ljust(w) for h, w in zip(head, widths)).rstrip())
     for r in rows:
         print("  ".join(c.ljust(w) for c, w in zip(r, widths)).rstrip())
-    print("\nnotes: the fast live=True feed has no sensor to wait for, so the recorder drops every frame that finds its\n"
-          "       queue full; its real-time factor counts offered seconds, 'frames written / wall' what reached disk.\n"
-          "       The live=False run waits instead of dropping: that is the writer's sustained rate.")
+    print(f"\nnotes: capacity = the writer's sustained rate (the producer waits, nothing is dropped); the paced\n"
+          f"       {GOAL_RTF:g}x run feeds a live recorder three times faster than the sensor would and counts drops.")
     print(f"read file: capacity run ({cap['frames_written']} frames, {raw['messages']} messages, "
           f"{raw['payload_mb']:.1f} MB payload in {cap['file_mb']:.1f} MB file)")
 
     figures = {
-        "write_rtf": fast["rtf"],
+        "write_rtf": cap["rtf"],
         "write_dropped_frames": fast["dropped_frames"],
         "live_dropped_frames": live["dropped_frames"],
-        "file_mb": fast["file_mb"],
+        "file_mb": cap["file_mb"],
         "raw_read_mb_s": raw["raw_read_mb_s"],
         "raw_read_file_mb_s": raw["raw_read_file_mb_s"],
         "decode_fps": dec["decode_fps"],
@@ -307,7 +301,7 @@ def main(argv: list[str] | None = None) -> int:
         "input": input_desc,
         "cpu": cpu,
         "goals": {"write_rtf": GOAL_RTF, "dropped_frames": GOAL_DROPS, "read_mb_s": GOAL_READ_MB_S},
-        "write_fast": fast,
+        "write_paced_3x": fast,
         "write_live": live,
         "write_capacity": cap,
         "read_raw": raw,

@@ -91,10 +91,7 @@ def inspect_session(config: InspectConfig) -> InspectReport:
     """Counts, rates, gaps, sync quality and pose coverage of a session (or any finished MCAP)."""
     tol = int(round(config.tolerance_s * 1e9))
     with SessionReader(config.path, require_session=False) as reader:
-        by_topic: dict[str, list[int]] = {t: [] for t in reader.topic_types}
-        for topic, t, _ in reader.messages(list(reader.topic_types), log_time_order=False):
-            by_topic[topic].append(t)
-        stamps = {t: np.sort(np.asarray(v, dtype=np.int64)) for t, v in by_topic.items()}
+        stamps = {t: reader.stamps(t) for t in reader.topic_types}
         recording = reader.metadata().get(topics.RECORDING_METADATA_NAME)
         info = reader.info
         pose_sources = reader.pose_sources()

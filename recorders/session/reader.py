@@ -78,6 +78,7 @@ class SessionReader:
             raise UserInputError(self.path, "MCAP has no summary (an unfinished recording?); salvage it with "
                                  f"`rnrnav recover {self.path} --out FIXED.mcap`")
         self.info = self._read_info(require_session)
+        self._scan_cache: tuple[dict[str, np.ndarray], dict[str, list[tuple[int, Any]]]] | None = None
         self.topic_types = {ch.topic: self.summary.schemas[ch.schema_id].name
                             for ch in self.summary.channels.values() if ch.schema_id in self.summary.schemas}
         stats = self.summary.statistics.channel_message_counts
@@ -127,13 +128,30 @@ class SessionReader:
         except (McapError, EOFError, ValueError) as exc:
             raise UserInputError(self.path, f"corrupt MCAP data ({exc}); try `rnrnav recover`") from None
 
-    def decoded(self, topic: str) -> Iterator[tuple[int, Any]]:
-        typename = self.topic_types.get(topic)
-        for _, t, data in self.messages([topic]):
-            yield t, codec.deserialize(data, typename)
+    def _scan(self) -> tuple[dict[str, np.ndarray], dict[str, list[tuple[int, Any]]]]:
+        """One pass over the file: log times of every topic, and the small topics decoded.
+
+        Every chunk holds every topic, so reading topics one by one would decompress the whole
+        file each time; this reads it once and caches the result."""
+        if self._scan_cache is None:
+            small = {t for t in self.topic_types
+                     if t in (topics.CAMERA_INFO, topics.ODOM, topics.TF_STATIC) or topics.pose_source_of(t)}
+            stamps: dict[str, list[int]] = {t: [] for t in self.topic_types}
+            decoded: dict[str, list[tuple[int, Any]]] = {t: [] for t in small}
+            for topic, t, data in self.messages(list(self.topic_types)):
+                stamps[topic].append(t)
+                if topic in small:
+                    decoded[topic].append((t, codec.deserialize(data, self.topic_types[topic])))
+            self._scan_cache = ({t: np.asarray(v, dtype=np.int64) for t, v in stamps.items()}, decoded)
+        return self._scan_cache
+
+    def decoded(self, topic: str) -> list[tuple[int, Any]]:
+        """(log time, message) of a small topic (poses, odometry, camera_info, tf_static)."""
+        return self._scan()[1].get(topic, [])
 
     def stamps(self, topic: str) -> np.ndarray:
-        return np.fromiter((t for _, t, _ in self.messages([topic])), dtype=np.int64)
+        """Log times of a topic's messages, in time order."""
+        return self._scan()[0].get(topic, np.zeros(0, dtype=np.int64))
 
     # --- small topics ---------------------------------------------------------------------------
 

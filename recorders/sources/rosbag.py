@@ -1,12 +1,11 @@
 """ROS 1 .bag files, ROS 2 bag folders and .mcap files as session samples, topics found by type.
 
-A bag is someone else's recording, so everything that can be wrong with it (missing file, corrupt
-data, an unknown encoding, an absent topic) is a UserInputError naming the bag: one line, exit 2.
-
+A bag is someone else's recording, so anything wrong with it (missing, corrupt, an unknown
+encoding, an absent topic) is a UserInputError naming the bag: one line, exit 2.
 Pose topics are taken as they are: `ground_truth_topic` must hold *camera* poses in the world
-(camera-to-world, optical frame), as the session format defines them; other PoseStamped /
-PoseWithCovarianceStamped topics (e.g. /amcl_pose, usually a base pose in `map`) become named
-pose sources without any frame change.
+(camera-to-world, optical frame), as sessions define them; other PoseStamped /
+PoseWithCovarianceStamped topics (e.g. /amcl_pose, a base pose in `map`) become named pose
+sources without any frame change.
 """
 
 from __future__ import annotations
@@ -33,17 +32,13 @@ from recorders.session.info import SessionInfo
 IMAGE, COMPRESSED = "sensor_msgs/msg/Image", "sensor_msgs/msg/CompressedImage"
 CAMERA_INFO, ODOMETRY, TF = "sensor_msgs/msg/CameraInfo", "nav_msgs/msg/Odometry", "tf2_msgs/msg/TFMessage"
 POSE_TYPES = ("geometry_msgs/msg/PoseStamped", "geometry_msgs/msg/PoseWithCovarianceStamped")
-COLOR_ENCODINGS = {"rgb8": (3, -1), "bgr8": (3, cv2.COLOR_BGR2RGB),
-                   "rgba8": (4, cv2.COLOR_RGBA2RGB), "bgra8": (4, cv2.COLOR_BGRA2RGB), "mono8": (1, cv2.COLOR_GRAY2RGB)}
+COLOR_ENCODINGS = {"rgb8": (3, -1), "bgr8": (3, cv2.COLOR_BGR2RGB), "rgba8": (4, cv2.COLOR_RGBA2RGB),
+                   "bgra8": (4, cv2.COLOR_BGRA2RGB), "mono8": (1, cv2.COLOR_GRAY2RGB)}
 DEPTH_ENCODINGS = ("16UC1", "mono16", "32FC1")
 # Anything rosbags or its decompressors (zstd, lz4, bz2) raise while parsing a bag means the
 # bag is damaged or not a bag; only those calls are wrapped, so our own bugs still surface.
 _BAG_ERRORS = (Exception,)
 _MAGIC = {b"\xff\xd8\xff": "jpeg", b"\x89PNG": "png"}
-
-
-def _frame(name: str) -> str:
-    return name.lstrip("/")  # ROS 1 frame ids may carry a leading slash
 
 
 def _stamp(msg: Any, log_ns: int) -> int:
@@ -76,7 +71,7 @@ def decode_color(msg: Any, msgtype: str) -> ColorSample:
         rgb = img if conversion < 0 else cv2.cvtColor(img, conversion)
         return ColorSample(0, rgb=np.ascontiguousarray(rgb))
     data = np.asarray(msg.data, dtype=np.uint8).tobytes()
-    rgb = codec.decode_color(data)
+    rgb = codec.decode_color(data) if data else None  # (cv2 raises on an empty buffer)
     if rgb is None:
         raise ValueError(f"compressed colour image (format {msg.format!r}) is not a decodable JPEG/PNG")
     fmt = next((f for magic, f in _MAGIC.items() if data.startswith(magic)), None)
@@ -109,7 +104,7 @@ def decode_depth(msg: Any, msgtype: str) -> np.ndarray:
             raise ValueError(f"unsupported or empty depth encoding {fmt!r} (expected compressedDepth PNG)")
         _, qa, qb = struct.unpack("<iff", data[:12].tobytes())
         data = data[12:]
-    png = cv2.imdecode(data, cv2.IMREAD_UNCHANGED)
+    png = cv2.imdecode(data, cv2.IMREAD_UNCHANGED) if data.size else None
     if png is None or png.dtype != np.uint16 or png.ndim != 2:
         raise ValueError(f"depth encoding {fmt!r}: the payload is not a 16-bit single-channel PNG")
     if encoding == "32FC1":  # inverse-depth quantisation, 0 = no reading
@@ -142,14 +137,6 @@ def _chain(edges: dict[tuple[str, str], np.ndarray], start: str, goal: str) -> n
                 reached[nxt] = reached[f] @ T
                 todo.append(nxt)
     return None
-
-
-def _rank_color(topic: str, msgtype: str) -> tuple:
-    return (not re.search("colou?r|rgb", topic), "depth" in topic, msgtype == COMPRESSED, topic)
-
-
-def _rank_depth(topic: str, msgtype: str) -> tuple:
-    return ("depth" not in topic, not re.search("align|regist", topic), msgtype == COMPRESSED, topic)
 
 
 @dataclass(frozen=True)
@@ -195,7 +182,7 @@ class BagSource:
             raise UserInputError(self.path, f"corrupt or truncated bag ({type(exc).__name__}: {exc})") from None
 
     def _first(self, reader: AnyReader, topic: str) -> Any:
-        return next((m for *_, m in self._read(reader, {topic})), None)
+        return next((m for *_, m in self._read(reader, {topic})), None)  # None: no messages
 
     def _fail(self, problem: str, types: dict[str, str]) -> UserInputError:
         listing = ", ".join(f"{t} [{ty.replace('/msg/', '/')}]" for t, ty in sorted(types.items())) or "none"
@@ -205,12 +192,11 @@ class BagSource:
         types = {name: info.msgtype or "?" for name, info in reader.topics.items()}
         given = {"color": self.color_topic, "depth": self.depth_topic, "info": self.camera_info_topic,
                  "odom": self.odom_topic, "gt": self.ground_truth_topic}
-        for role, topic in given.items():
-            if topic is not None and topic not in types:
-                raise self._fail(f"no topic {topic!r} in the bag", types)
         want = {"color": (IMAGE, COMPRESSED), "depth": (IMAGE, COMPRESSED), "info": (CAMERA_INFO,),
                 "odom": (ODOMETRY,), "gt": POSE_TYPES + (ODOMETRY,)}
         for role, topic in given.items():
+            if topic is not None and topic not in types:
+                raise self._fail(f"no topic {topic!r} in the bag", types)
             if topic is not None and types[topic] not in want[role]:
                 raise self._fail(f"topic {topic} is a {types[topic]}, expected {' or '.join(want[role])}", types)
         plan: dict[str, Any] = {"types": types, "first": {}, **given}
@@ -227,17 +213,14 @@ class BagSource:
         for role in ("color", "depth", "info", "odom"):
             if plan[role] is not None:
                 plan["first"][role] = self._first(reader, plan[role])
-        if not self.odometry_only:
-            if plan["first"]["info"] is None:
-                raise UserInputError(self.path, f"camera_info topic {plan['info']} has no messages")
-            for role, decode in (("color", decode_color), ("depth", decode_depth)):
-                msg = plan["first"][role]
-                if msg is None:
-                    raise UserInputError(self.path, f"topic {plan[role]} has no messages")
-                try:
-                    decode(msg, types[plan[role]])
-                except ValueError as exc:
-                    raise UserInputError(self.path, f"{role} topic {plan[role]}: {exc}") from None
+        for role, decode in () if self.odometry_only else (("info", None), ("color", decode_color),
+                                                                 ("depth", decode_depth)):
+            if plan["first"][role] is None:
+                raise UserInputError(self.path, f"{role} topic {plan[role]} has no messages")
+            try:  # one decode up front, so that a bad encoding fails before a file is written
+                _ = decode and decode(plan["first"][role], types[plan[role]])
+            except ValueError as exc:
+                raise UserInputError(self.path, f"{role} topic {plan[role]}: {exc}") from None
         return plan
 
     def _find_camera(self, reader: AnyReader, plan: dict[str, Any]) -> None:
@@ -257,10 +240,12 @@ class BagSource:
                 depth.append(t)
             elif "depth" in t:
                 named_depth.append(t)  # an unknown encoding: chosen only so the error can name it
-        if plan["depth"] is None:
-            plan["depth"] = min(depth or named_depth, key=lambda t: _rank_depth(t, types[t]), default=None)
-        if plan["color"] is None:
-            plan["color"] = min(color, key=lambda t: _rank_color(t, types[t]), default=None)
+        if plan["depth"] is None:  # prefer 'depth' names, registered to colour, uncompressed
+            plan["depth"] = min(depth or named_depth, default=None, key=lambda t: (
+                "depth" not in t, not re.search("align|regist", t), types[t] == COMPRESSED, t))
+        if plan["color"] is None:  # prefer 'color'/'rgb' names, not 'depth', uncompressed
+            plan["color"] = min(color, default=None, key=lambda t: (
+                not re.search("colou?r|rgb", t), "depth" in t, types[t] == COMPRESSED, t))
         missing = [r for r in ("depth", "color") if plan[r] is None]
         if missing:
             what = {"depth": "depth topic (Image 16UC1/mono16/32FC1 or CompressedImage compressedDepth)",
@@ -277,16 +262,15 @@ class BagSource:
                 return next((i for i, (a, b) in enumerate(zip(ns, parts)) if a != b), min(len(ns), len(parts)))
 
             plan["info"] = min(infos, key=lambda t: (-shared_prefix(t), t), default=None)
-            if plan["info"] is None:
-                raise self._fail("no camera_info topic (sensor_msgs/CameraInfo); the colour intrinsics are needed",
-                                 types)
+        if plan["info"] is None:
+            raise self._fail("no camera_info topic (sensor_msgs/CameraInfo); the colour intrinsics are needed", types)
 
     def _static_transform(self, reader: AnyReader) -> np.ndarray:
         """base_link -> colour frame through static TF (/tf_static, or /tf edges that never change)."""
         plan = self._plan
-        goal = _frame(plan["first"]["color"].header.frame_id)
+        goal = plan["first"]["color"].header.frame_id.lstrip("/")  # ROS 1 frame ids may start with '/'
         odom = plan["first"].get("odom")
-        starts = ([_frame(odom.child_frame_id)] if odom is not None and odom.child_frame_id else []) + ["base_link"]
+        starts = ([odom.child_frame_id.lstrip("/")] if odom is not None and odom.child_frame_id else []) + ["base_link"]
         for topic in ("/tf_static", "/tf"):
             if plan["types"].get(topic) != TF or not goal:
                 continue
@@ -294,7 +278,8 @@ class BagSource:
             varying: set[tuple[str, str]] = set()
             for *_, msg in self._read(reader, {topic}):
                 for tf in msg.transforms:
-                    key, T = (_frame(tf.header.frame_id), _frame(tf.child_frame_id)), codec.transform_of(tf.transform)
+                    key = (tf.header.frame_id.lstrip("/"), tf.child_frame_id.lstrip("/"))
+                    T = codec.transform_of(tf.transform)
                     if topic == "/tf" and key in edges and not np.allclose(edges[key], T, atol=1e-6):
                         varying.add(key)
                     edges[key] = T

@@ -5,7 +5,7 @@ Every problem is a UserInputError naming the file and the line, never a tracebac
 
 from __future__ import annotations
 
-from decimal import Decimal, InvalidOperation
+from decimal import ROUND_DOWN, Decimal, InvalidOperation
 from pathlib import Path
 
 import numpy as np
@@ -15,15 +15,24 @@ from recorders.errors import UserInputError, require_file
 from recorders.trajectory import Trajectory
 
 
+MAX_STAMP_NS = 2**63 - 1  # sessions and Trajectory store int64 nanoseconds (up to the year 2262)
+_MAX_STAMP_S = Decimal(MAX_STAMP_NS).scaleb(-9)
+_NS = Decimal("1e-9")
+
+
 def parse_stamp_ns(text: str) -> int:
-    """Seconds as written in a data set ("1341841873.273798") -> integer nanoseconds, exactly."""
+    """Seconds as written in a data set ("1341841873.273798") -> integer nanoseconds, exactly
+    (digits below 1 ns are dropped). Out-of-range stamps are a ValueError here: multiplying "1e999999"
+    would raise decimal.Overflow, and a stamp past int64 would crash later in numpy or MCAP."""
     try:
         value = Decimal(text)
     except InvalidOperation:
         raise ValueError(f"not a timestamp: {text!r}") from None
     if not value.is_finite() or value < 0:
         raise ValueError(f"not a valid timestamp: {text!r}")
-    return int(value * 1_000_000_000)
+    if value > _MAX_STAMP_S:
+        raise ValueError(f"timestamp {text!r} is out of range (after the year 2262)")
+    return int(value.quantize(_NS, rounding=ROUND_DOWN).scaleb(9))  # <= 19 digits: exact in Decimal
 
 
 def _lines(path: Path) -> list[tuple[int, list[str]]]:
