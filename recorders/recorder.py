@@ -18,6 +18,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Callable, Iterable
 
+from recorders.errors import UserInputError
 from recorders.messages import Sample
 from recorders.session import topics
 from recorders.session.info import SessionInfo
@@ -72,6 +73,7 @@ class Recorder:
     def __init__(self, path: str | Path, info: SessionInfo, config: RecorderConfig = RecorderConfig()) -> None:
         self.config = config
         self._writer = SessionWriter(path, info, config.color_format, config.jpeg_quality, config.chunk_bytes)
+        self._source = info.source or str(path)
         self._queue: queue.Queue[Any] = queue.Queue(maxsize=config.queue_size)
         self._error: BaseException | None = None
         self.dropped_frames = 0
@@ -97,6 +99,8 @@ class Recorder:
                 continue  # drain so that the producer never blocks on a dead writer
             try:
                 self._writer.write(item)
+            except ValueError as exc:  # a sample the format cannot hold: the input's fault
+                self._error = UserInputError(self._source, f"cannot record this input: {exc}")
             except BaseException as exc:  # noqa: BLE001 - handed to the producer thread
                 self._error = exc
 

@@ -164,8 +164,13 @@ def run_import(bag: Path, out: Path, **bag_options) -> SessionReader:
     return SessionReader(out)
 
 
+def image_msgs(reader: SessionReader, topic: str) -> list:
+    """Every message of an image topic (SessionReader.decoded() serves only the small topics)."""
+    return [codec.deserialize(data, topics.TYPES[topic]) for _, _, data in reader.messages([topic])]
+
+
 def depth_mm_of(reader: SessionReader) -> list[np.ndarray]:
-    return [np.asarray(m.data, np.uint8).view("<u2").reshape(m.height, m.width) for _, m in reader.decoded(topics.DEPTH)]
+    return [np.asarray(m.data, np.uint8).view("<u2").reshape(m.height, m.width) for m in image_msgs(reader, topics.DEPTH)]
 
 
 # --- 1. round trips -------------------------------------------------------------------------------
@@ -194,7 +199,7 @@ def test_ros2_compressed_colour_and_compressed_depth(tmp_path, inner_file):
     with run_import(path, tmp_path / "s.mcap", ground_truth_topic="/mocap/pose") as r:
         assert r.topic_counts[topics.COLOR] == N and r.topic_counts[topics.GROUND_TRUTH] == N
         assert r.pose_sources() == ["ground_truth", "robot_amcl_pose"]
-        assert [bytes(m.data) for _, m in r.decoded(topics.COLOR)] == jpegs  # passed through, not re-encoded
+        assert [bytes(m.data) for m in image_msgs(r, topics.COLOR)] == jpegs  # passed through, not re-encoded
         frames = list(r.frames())
         assert len(frames) == N
         for i, f in enumerate(frames):

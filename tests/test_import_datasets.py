@@ -6,6 +6,9 @@ lost ScanNet pose skipped) and that bad input is one line, exit 2, and leaves no
 
 from __future__ import annotations
 
+import os
+import subprocess
+import sys
 from pathlib import Path
 
 import cv2
@@ -188,3 +191,18 @@ def test_bad_input_is_one_line_and_no_output(cli, tmp_path: Path, case: str) -> 
     assert not out.exists()
     assert not out.with_name(out.name + ".partial").exists()
     assert not any(p.suffix == ".partial" for p in tmp_path.rglob("*"))
+
+
+@pytest.mark.parametrize("content", [
+    pytest.param(b"this is not a JPEG\n", id="text"),
+    pytest.param(b"GIF89a nope", id="gif-header"),  # a known signature that fails to decode: OpenCV logs
+])
+def test_real_stderr_is_one_line(tmp_path: Path, content: bytes) -> None:
+    """The CLI in a subprocess, so that output written below Python (OpenCV, libjpeg) is seen too."""
+    scene = write_scannet(tmp_path / "scene")
+    (scene / "color" / "3.jpg").write_bytes(content)
+    env = {k: v for k, v in os.environ.items() if k != "OPENCV_LOG_LEVEL"}
+    r = subprocess.run([sys.executable, "-m", "rnrnav", "import", "scannet", str(scene), "--out", str(tmp_path / "s.mcap")],
+                       capture_output=True, text=True, timeout=60, env=env, cwd=Path(__file__).resolve().parent.parent)
+    assert r.returncode == 2 and "3.jpg" in r.stderr and "Traceback" not in r.stderr
+    assert len(r.stderr.strip().splitlines()) == 1, r.stderr

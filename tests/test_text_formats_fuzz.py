@@ -180,3 +180,19 @@ def test_parse_stamp_ns_valid_or_value_error(text: str) -> None:
     except ValueError:
         return
     assert isinstance(ns, int) and 0 <= ns <= INT64_MAX
+
+
+def test_messages_say_what_is_wrong() -> None:
+    """What fuzzing turned up besides crashes: ragged and empty matrices were reported as 'not a
+    number' / 'ragged rows', and a stamp past int64 crashed (decimal.Overflow, numpy OverflowError)."""
+    cases = [
+        (lambda p: read_matrix(p, (4, 4), "pose"), "1 0 0 0\n0 1 0\n", "rows of 4, 3 values"),
+        (lambda p: read_matrix(p, (4, 4), "pose"), "# nothing\n", "empty"),
+        (read_tum_list, "1e999999 rgb/1.png\n", "out of range"),
+        (read_tum_trajectory, "99999999999 0 0 0 0 0 0 1\n", "out of range"),
+    ]
+    for parser, text, words in cases:
+        out = _parse(text, parser)
+        assert isinstance(out, UserInputError) and words in str(out), out
+    assert parse_stamp_ns("9223372036.854775807") == INT64_MAX
+    assert parse_stamp_ns("0.9999999999") == 999_999_999  # below 1 ns: dropped, not rounded up

@@ -16,6 +16,10 @@ from rosbags.typesys import Stores, get_typestore
 from recorders import geometry
 from recorders.session import topics
 
+# OpenCV prints its own "[ERROR] can't read header" lines below Python for undecodable files; we
+# report those ourselves in one line, so its logging is silenced.
+cv2.utils.logging.setLogLevel(cv2.utils.logging.LOG_LEVEL_SILENT)
+
 TYPESTORE = get_typestore(Stores.ROS2_HUMBLE)
 _T = TYPESTORE.types
 

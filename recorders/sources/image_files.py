@@ -9,6 +9,7 @@ import numpy as np
 
 from recorders.errors import UserInputError, require_file
 from recorders.messages import ColorSample, DepthSample
+from recorders.session import codec  # noqa: F401 - silences OpenCV's own stderr logging
 
 _FORMATS = {b"\x89PNG": "png", b"\xff\xd8\xff": "jpeg"}
 

@@ -35,8 +35,9 @@ POSE_TYPES = ("geometry_msgs/msg/PoseStamped", "geometry_msgs/msg/PoseWithCovari
 COLOR_ENCODINGS = {"rgb8": (3, -1), "bgr8": (3, cv2.COLOR_BGR2RGB), "rgba8": (4, cv2.COLOR_RGBA2RGB),
                    "bgra8": (4, cv2.COLOR_BGRA2RGB), "mono8": (1, cv2.COLOR_GRAY2RGB)}
 DEPTH_ENCODINGS = ("16UC1", "mono16", "32FC1")
-# Anything rosbags or its decompressors (zstd, lz4, bz2) raise while parsing a bag means the
-# bag is damaged or not a bag; only those calls are wrapped, so our own bugs still surface.
+ROLES = ("color", "depth", "info", "odom", "gt")
+# Anything rosbags or its decompressors (zstd, lz4, bz2) raise while parsing means the bag is
+# damaged or not a bag; only those calls are wrapped, so our own bugs still surface.
 _BAG_ERRORS = (Exception,)
 _MAGIC = {b"\xff\xd8\xff": "jpeg", b"\x89PNG": "png"}
 
@@ -60,7 +61,7 @@ def _pixels(msg: Any, dtype: Any, channels: int) -> np.ndarray:
     return img.reshape((h, w, channels) if channels > 1 else (h, w))
 
 
-def decode_color(msg: Any, msgtype: str) -> ColorSample:
+def decode_color(msg: Any, msgtype: str, stamp_ns: int = 0) -> ColorSample:
     """Image (colour encodings) or CompressedImage (JPEG/PNG) -> ColorSample; compressed bytes
     are kept for pass-through after one decode that proves they are an image."""
     if msgtype == IMAGE:
@@ -68,14 +69,13 @@ def decode_color(msg: Any, msgtype: str) -> ColorSample:
             raise ValueError(f"unknown colour encoding {msg.encoding!r} (expected {', '.join(COLOR_ENCODINGS)})")
         channels, conversion = COLOR_ENCODINGS[msg.encoding]
         img = _pixels(msg, np.uint8, channels)
-        rgb = img if conversion < 0 else cv2.cvtColor(img, conversion)
-        return ColorSample(0, rgb=np.ascontiguousarray(rgb))
+        return ColorSample(stamp_ns, rgb=np.ascontiguousarray(img if conversion < 0 else cv2.cvtColor(img, conversion)))
     data = np.asarray(msg.data, dtype=np.uint8).tobytes()
     rgb = codec.decode_color(data) if data else None  # (cv2 raises on an empty buffer)
     if rgb is None:
         raise ValueError(f"compressed colour image (format {msg.format!r}) is not a decodable JPEG/PNG")
     fmt = next((f for magic, f in _MAGIC.items() if data.startswith(magic)), None)
-    return ColorSample(0, rgb=rgb, encoded=data if fmt else None, encoded_format=fmt)
+    return ColorSample(stamp_ns, rgb=rgb, encoded=data if fmt else None, encoded_format=fmt)
 
 
 def metres_to_mm(depth_m: np.ndarray) -> np.ndarray:
@@ -99,18 +99,17 @@ def decode_depth(msg: Any, msgtype: str) -> np.ndarray:
     encoding = fmt.split(";")[0].strip()
     data = np.asarray(msg.data, dtype=np.uint8).reshape(-1)
     qa = qb = 0.0
-    if "compresseddepth" in fmt.lower():  # image_transport compressed_depth: ConfigHeader then PNG
+    if "compresseddepth" in fmt.lower():  # image_transport compressed_depth: ConfigHeader, then PNG
         if "rvl" in fmt.lower() or data.size <= 12:
             raise ValueError(f"unsupported or empty depth encoding {fmt!r} (expected compressedDepth PNG)")
-        _, qa, qb = struct.unpack("<iff", data[:12].tobytes())
+        _, qa, qb = struct.unpack("<iff", data[:12].tobytes())  # int32 format, float32 depthParam[2]
         data = data[12:]
     png = cv2.imdecode(data, cv2.IMREAD_UNCHANGED) if data.size else None
     if png is None or png.dtype != np.uint16 or png.ndim != 2:
         raise ValueError(f"depth encoding {fmt!r}: the payload is not a 16-bit single-channel PNG")
     if encoding == "32FC1":  # inverse-depth quantisation, 0 = no reading
-        value = png.astype(np.float64)
         with np.errstate(divide="ignore", invalid="ignore"):
-            return metres_to_mm(np.where(png > 0, qa / (value - qb), 0.0))
+            return metres_to_mm(np.where(png > 0, qa / (png.astype(np.float64) - qb), 0.0))
     if encoding in ("16UC1", "mono16") or ";" not in fmt:
         return png
     raise ValueError(f"unknown depth encoding {fmt!r} (expected 16UC1 or 32FC1 compressedDepth)")
@@ -137,6 +136,12 @@ def _chain(edges: dict[tuple[str, str], np.ndarray], start: str, goal: str) -> n
                 reached[nxt] = reached[f] @ T
                 todo.append(nxt)
     return None
+
+
+def _source_name(topic: str) -> str:
+    """A pose topic as a session pose-source name: [A-Za-z0-9_-] only, never 'ground_truth'."""
+    name = re.sub(r"[^A-Za-z0-9_-]", "_", topic.strip("/")) or "pose"
+    return name + "_topic" if name == topics.GROUND_TRUTH_SOURCE else name
 
 
 @dataclass(frozen=True)
@@ -189,9 +194,10 @@ class BagSource:
         return UserInputError(self.path, f"{problem} (topics: {listing})")
 
     def _make_plan(self, reader: AnyReader) -> dict[str, Any]:
+        """Which topic plays which role, checked, with each role's first message."""
         types = {name: info.msgtype or "?" for name, info in reader.topics.items()}
-        given = {"color": self.color_topic, "depth": self.depth_topic, "info": self.camera_info_topic,
-                 "odom": self.odom_topic, "gt": self.ground_truth_topic}
+        given = dict(zip(ROLES, (self.color_topic, self.depth_topic, self.camera_info_topic, self.odom_topic,
+                                 self.ground_truth_topic)))
         want = {"color": (IMAGE, COMPRESSED), "depth": (IMAGE, COMPRESSED), "info": (CAMERA_INFO,),
                 "odom": (ODOMETRY,), "gt": POSE_TYPES + (ODOMETRY,)}
         for role, topic in given.items():
@@ -201,8 +207,8 @@ class BagSource:
                 raise self._fail(f"topic {topic} is a {types[topic]}, expected {' or '.join(want[role])}", types)
         plan: dict[str, Any] = {"types": types, "first": {}, **given}
         if plan["odom"] is None:
-            plan["odom"] = min((t for t, ty in types.items() if ty == ODOMETRY), key=lambda t: (t != "/odom", t),
-                               default=None)
+            odoms = [t for t, ty in types.items() if ty == ODOMETRY]
+            plan["odom"] = min(odoms, key=lambda t: (t != "/odom", t), default=None)
         plan["poses"] = sorted(t for t, ty in types.items() if ty in POSE_TYPES and t != plan["gt"])
         if self.odometry_only:
             plan["color"] = plan["depth"] = plan["info"] = None
@@ -211,25 +217,25 @@ class BagSource:
         else:
             self._find_camera(reader, plan)
         for role in ("color", "depth", "info", "odom"):
-            if plan[role] is not None:
-                plan["first"][role] = self._first(reader, plan[role])
-        for role, decode in () if self.odometry_only else (("info", None), ("color", decode_color),
-                                                                 ("depth", decode_depth)):
-            if plan["first"][role] is None:
+            first = plan["first"][role] = None if plan[role] is None else self._first(reader, plan[role])
+            if first is None and plan[role] is not None and role != "odom":
                 raise UserInputError(self.path, f"{role} topic {plan[role]} has no messages")
-            try:  # one decode up front, so that a bad encoding fails before a file is written
-                _ = decode and decode(plan["first"][role], types[plan[role]])
+            try:  # decode one image up front: a bad encoding fails before any file is written
+                if role == "color" and first is not None:
+                    decode_color(first, types[plan[role]])
+                elif role == "depth" and first is not None:
+                    decode_depth(first, types[plan[role]])
             except ValueError as exc:
                 raise UserInputError(self.path, f"{role} topic {plan[role]}: {exc}") from None
         return plan
 
     def _find_camera(self, reader: AnyReader, plan: dict[str, Any]) -> None:
-        """Colour, depth and camera_info topics by message type and first message's encoding."""
+        """Colour, depth and camera_info topics by message type and the first message's encoding."""
         types = plan["types"]
-        images = {t: ty for t, ty in types.items() if ty in (IMAGE, COMPRESSED) and t not in (plan["color"], plan["depth"])}
         color, depth, named_depth = [], [], []
-        for t, ty in images.items():
-            msg = self._first(reader, t)
+        for t, ty in types.items():
+            msg = self._first(reader, t) if ty in (IMAGE, COMPRESSED) and t not in (plan["color"], plan["depth"]) \
+                else None
             if msg is None:
                 continue
             kind = msg.encoding if ty == IMAGE else str(msg.format)
@@ -239,7 +245,7 @@ class BagSource:
             elif (ty == IMAGE and kind in DEPTH_ENCODINGS) or packed_depth:
                 depth.append(t)
             elif "depth" in t:
-                named_depth.append(t)  # an unknown encoding: chosen only so the error can name it
+                named_depth.append(t)  # an unknown encoding: chosen only so that the error names it
         if plan["depth"] is None:  # prefer 'depth' names, registered to colour, uncompressed
             plan["depth"] = min(depth or named_depth, default=None, key=lambda t: (
                 "depth" not in t, not re.search("align|regist", t), types[t] == COMPRESSED, t))
@@ -250,26 +256,25 @@ class BagSource:
         if missing:
             what = {"depth": "depth topic (Image 16UC1/mono16/32FC1 or CompressedImage compressedDepth)",
                     "color": "colour topic (Image rgb8/bgr8/rgba8/bgra8/mono8 or CompressedImage)"}
-            raise self._fail("no " + " and no ".join(what[r] for r in missing) +
-                             "; name it with --depth-topic/--color-topic, or import odometry alone with "
-                             "--odometry-only", types)
-        if plan["info"] is None:
+            raise self._fail(f"no {' and no '.join(what[r] for r in missing)}; name it with --depth-topic/"
+                             "--color-topic, or import odometry alone with --odometry-only", types)
+        if plan["info"] is None:  # the one sharing most of the colour topic's namespace
             ns = plan["color"].strip("/").split("/")
-            infos = [t for t, ty in types.items() if ty == CAMERA_INFO]
 
-            def shared_prefix(t: str) -> int:
+            def shared(t: str) -> int:
                 parts = t.strip("/").split("/")
                 return next((i for i, (a, b) in enumerate(zip(ns, parts)) if a != b), min(len(ns), len(parts)))
 
-            plan["info"] = min(infos, key=lambda t: (-shared_prefix(t), t), default=None)
+            infos = [t for t, ty in types.items() if ty == CAMERA_INFO]
+            plan["info"] = min(infos, key=lambda t: (-shared(t), t), default=None)
         if plan["info"] is None:
             raise self._fail("no camera_info topic (sensor_msgs/CameraInfo); the colour intrinsics are needed", types)
 
     def _static_transform(self, reader: AnyReader) -> np.ndarray:
-        """base_link -> colour frame through static TF (/tf_static, or /tf edges that never change)."""
+        """base_link -> colour frame through static TF (/tf_static, else /tf edges that never change)."""
         plan = self._plan
         goal = plan["first"]["color"].header.frame_id.lstrip("/")  # ROS 1 frame ids may start with '/'
-        odom = plan["first"].get("odom")
+        odom = plan["first"]["odom"]
         starts = ([odom.child_frame_id.lstrip("/")] if odom is not None and odom.child_frame_id else []) + ["base_link"]
         for topic in ("/tf_static", "/tf"):
             if plan["types"].get(topic) != TF or not goal:
@@ -282,7 +287,7 @@ class BagSource:
                     T = codec.transform_of(tf.transform)
                     if topic == "/tf" and key in edges and not np.allclose(edges[key], T, atol=1e-6):
                         varying.add(key)
-                    edges[key] = T
+                    edges[key] = T  # /tf_static: the latest wins, as in tf2
             edges = {k: v for k, v in edges.items() if k not in varying}
             for start in starts:
                 T = _chain(edges, start, goal)
@@ -293,63 +298,52 @@ class BagSource:
     def info(self) -> SessionInfo:
         plan = self._plan
         robot = "jackal" if any(t.startswith("/jackal") for t in plan["types"]) else "unknown"
-        used = ", ".join(f"{r}={plan[r]}" for r in ("color", "depth", "info", "odom", "gt") if plan[r])
+        used = ", ".join(f"{r}={plan[r]}" for r in ROLES if plan[r])
         return SessionInfo(source_kind="bag", robot=robot, camera_model="pinhole", source=str(self.path),
                            description=f"ROS bag import: {used}; poses: {', '.join(plan['poses']) or 'none'}")
 
     def samples(self) -> Iterator[Sample | tuple[Sample, ...]]:
         plan = self._plan
-        roles = {plan[r]: r for r in ("color", "depth", "info", "odom", "gt") if plan[r]}
+        roles = {plan[r]: r for r in ROLES if plan[r]}
         roles.update({t: "pose" for t in plan["poses"]})
         with self._open() as reader:
             if plan["color"] is not None:
-                stamp = _stamp(plan["first"]["color"], 0)
-                yield StaticTransformSample(stamp, self._static_transform(reader))
-            info, size = plan["first"].get("info"), None
+                yield StaticTransformSample(_stamp(plan["first"]["color"], 0), self._static_transform(reader))
+            info, size = plan["first"]["info"], None
             for topic, msgtype, log_ns, msg in self._read(reader, set(roles)):
                 role, stamp = roles[topic], _stamp(msg, log_ns)
                 if role == "info":
                     info = msg
-                elif role in ("odom", "gt", "pose"):
-                    T = codec.pose_of(msg.pose.pose) if role == "odom" else _pose(msg)
+                    continue
+                if role in ("odom", "gt", "pose"):
+                    T = _pose(msg)
                     if not geometry.is_finite_pose(T):
                         continue  # an uninitialised pose (zero quaternion) carries no information
-                    if role == "odom":
-                        tw = msg.twist.twist
-                        yield OdometrySample(stamp, T, np.array([tw.linear.x, tw.linear.y, tw.linear.z]),
-                                             np.array([tw.angular.x, tw.angular.y, tw.angular.z]))
-                    else:
+                    if role != "odom":
                         yield PoseSample(stamp, topics.GROUND_TRUTH_SOURCE if role == "gt" else _source_name(topic), T)
-                else:
-                    try:
-                        sample = (decode_color(msg, msgtype) if role == "color"
-                                  else DepthSample(stamp, decode_depth(msg, msgtype)))
-                    except ValueError as exc:
-                        raise UserInputError(self.path, f"{role} topic {topic} at {stamp} ns: {exc}") from None
-                    hw = (sample.rgb if role == "color" else sample.depth_mm).shape[:2]
-                    size = size or hw
-                    if hw != size:
-                        raise UserInputError(self.path, f"{role} image on {topic} is {hw[1]}x{hw[0]} but the first "
-                                             f"image was {size[1]}x{size[0]}; depth must be registered to colour")
-                    if role == "depth":
-                        yield sample
-                    else:
-                        yield (self._camera(info, stamp, hw), ColorSample(stamp, sample.rgb, sample.encoded,
-                                                                           sample.encoded_format))
+                        continue
+                    lin, ang = msg.twist.twist.linear, msg.twist.twist.angular
+                    yield OdometrySample(stamp, T, np.array([lin.x, lin.y, lin.z]), np.array([ang.x, ang.y, ang.z]))
+                    continue
+                try:
+                    image = decode_color(msg, msgtype, stamp) if role == "color" else decode_depth(msg, msgtype)
+                except ValueError as exc:
+                    raise UserInputError(self.path, f"{role} topic {topic} at {stamp} ns: {exc}") from None
+                hw = (image.rgb if role == "color" else image).shape[:2]
+                size = size or hw
+                if hw != size:
+                    raise UserInputError(self.path, f"{role} image on {topic} is {hw[1]}x{hw[0]} but the first "
+                                         f"image was {size[1]}x{size[0]}; depth must be registered to colour")
+                yield (self._camera(info, stamp, hw), image) if role == "color" else DepthSample(stamp, image)
 
     def _camera(self, msg: Any, stamp: int, hw: tuple[int, int]) -> CameraSample:
         """CameraInfo (ROS 2 `k`/`d`, ROS 1 `K`/`D`) -> CameraSample for an image of size `hw`."""
-        K = np.asarray(getattr(msg, "k", getattr(msg, "K", None)), dtype=np.float64).reshape(3, 3)
-        dist = tuple(float(x) for x in getattr(msg, "d", getattr(msg, "D", ())))
+        K = np.asarray(msg.k if hasattr(msg, "k") else msg.K, dtype=np.float64).reshape(3, 3)
+        dist = tuple(float(x) for x in (msg.d if hasattr(msg, "d") else msg.D))
+        name = self._plan["info"]
         if (msg.width, msg.height) not in ((0, 0), (hw[1], hw[0])):
-            raise UserInputError(self.path, f"camera_info {self._plan['info']} is for {msg.width}x{msg.height} "
-                                 f"images but the colour images are {hw[1]}x{hw[0]}")
+            raise UserInputError(self.path, f"camera_info {name} is for {msg.width}x{msg.height} images but the "
+                                 f"colour images are {hw[1]}x{hw[0]}")
         if not np.all(np.isfinite(K)) or K[0, 0] <= 0 or K[1, 1] <= 0:
-            raise UserInputError(self.path, f"camera_info {self._plan['info']} has no valid intrinsics (K={K.ravel()})")
+            raise UserInputError(self.path, f"camera_info {name} has no valid intrinsics (K={K.ravel().tolist()})")
         return CameraSample(stamp, K, hw[1], hw[0], dist or (0.0,) * 5)
-
-
-def _source_name(topic: str) -> str:
-    """A pose topic as a session pose-source name: [A-Za-z0-9_-] only, never 'ground_truth'."""
-    name = re.sub(r"[^A-Za-z0-9_-]", "_", topic.strip("/")) or "pose"
-    return name + "_topic" if name == topics.GROUND_TRUTH_SOURCE else name

@@ -52,7 +52,9 @@ class ScanNetSource:
     A pose of -inf values is ScanNet's mark for a frame whose tracking was lost: that pose is
     skipped (the frame's colour and depth are kept), counted in `lost_poses` and the session
     description, and never replaced by an invented one. Pose files are read up front (they are
-    small) so a malformed one fails the import before any output exists.
+    small) so a malformed one fails the import before any output exists. Keep `rate_hz` below
+    50 Hz: the reader's pose tolerance (20 ms) would otherwise span two frames and interpolate a
+    pose across a lost one.
     """
 
     root: Path

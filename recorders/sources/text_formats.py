@@ -99,13 +99,17 @@ def read_matrix(path: str | Path, shape: tuple[int, int], what: str, allow_inf: 
     With `allow_inf`, a matrix of -inf/inf entries (ScanNet's mark for a lost pose) returns None."""
     p = require_file(path, what)
     rows = [fields for _, fields in _lines(p)]
+    if not rows:
+        raise UserInputError(p, f"{what} file is empty (expected a {shape[0]}x{shape[1]} matrix)")
+    if len({len(r) for r in rows}) != 1:  # checked first: numpy reports ragged rows as a ValueError too
+        lengths = ", ".join(str(len(r)) for r in rows[:8]) + (", ..." if len(rows) > 8 else "")
+        raise UserInputError(p, f"{what} must be a {shape[0]}x{shape[1]} matrix, got rows of {lengths} values")
     try:
         m = np.array([[float(v) for v in r] for r in rows], dtype=np.float64)
     except ValueError:
         raise UserInputError(p, f"{what} contains a value that is not a number") from None
-    if m.ndim != 2 or m.shape != shape:
-        got = "x".join(map(str, m.shape)) if m.ndim == 2 else "ragged rows"
-        raise UserInputError(p, f"{what} must be a {shape[0]}x{shape[1]} matrix, got {got}")
+    if m.shape != shape:
+        raise UserInputError(p, f"{what} must be a {shape[0]}x{shape[1]} matrix, got {m.shape[0]}x{m.shape[1]}")
     if allow_inf and np.all(np.isinf(m[:3])):
         return None
     if not np.all(np.isfinite(m)):
