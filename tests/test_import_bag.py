@@ -61,11 +61,11 @@ class Bag:
     def add(self, topic: str, typename: str, t: int, **fields: object) -> None:
         self.msgs.append((t, topic, typename, self.T[typename](**fields)))
 
-    def image(self, topic: str, t: int, arr: np.ndarray, encoding: str, frame: str = "camera_color_optical_frame") -> None:
+    def image(self, topic: str, t: int, arr: np.ndarray, encoding: str) -> None:
         data = np.ascontiguousarray(arr).view(np.uint8).reshape(-1)
-        self.add(topic, "sensor_msgs/msg/Image", t,
-                 header=self.header(t, frame), height=arr.shape[0], width=arr.shape[1], encoding=encoding,
-                 is_bigendian=0, step=data.size // arr.shape[0], data=data)
+        self.add(topic, "sensor_msgs/msg/Image", t, header=self.header(t, "camera_color_optical_frame"),
+                 height=arr.shape[0], width=arr.shape[1], encoding=encoding, is_bigendian=0,
+                 step=data.size // arr.shape[0], data=data)
 
     def compressed(self, topic: str, t: int, data: bytes, fmt: str) -> None:
         self.add(topic, "sensor_msgs/msg/CompressedImage", t, header=self.header(t, "camera_color_optical_frame"),
@@ -81,8 +81,9 @@ class Bag:
 
     def _pose(self, T: np.ndarray) -> object:
         t, q = geometry.split_pose(T)
-        return self.T["geometry_msgs/msg/Pose"](position=self.T["geometry_msgs/msg/Point"](x=t[0], y=t[1], z=t[2]),
-                                               orientation=self.T["geometry_msgs/msg/Quaternion"](x=q[0], y=q[1], z=q[2], w=q[3]))
+        return self.T["geometry_msgs/msg/Pose"](
+            position=self.T["geometry_msgs/msg/Point"](x=t[0], y=t[1], z=t[2]),
+            orientation=self.T["geometry_msgs/msg/Quaternion"](x=q[0], y=q[1], z=q[2], w=q[3]))
 
     def odom(self, topic: str, t: int, x: float) -> None:
         v = self.T["geometry_msgs/msg/Vector3"]
@@ -96,7 +97,7 @@ class Bag:
     def pose(self, topic: str, t: int, T: np.ndarray) -> None:
         self.add(topic, "geometry_msgs/msg/PoseStamped", t, header=self.header(t, "world"), pose=self._pose(T))
 
-    def static_tf(self, t: int, edges: list[tuple[str, str, np.ndarray]]) -> None:
+    def tf(self, t: int, edges: list[tuple[str, str, np.ndarray]], topic: str = "/tf_static") -> None:
         tfs = []
         for parent, child, T in edges:
             tr, q = geometry.split_pose(T)
@@ -105,7 +106,7 @@ class Bag:
                 transform=self.T["geometry_msgs/msg/Transform"](
                     translation=self.T["geometry_msgs/msg/Vector3"](x=tr[0], y=tr[1], z=tr[2]),
                     rotation=self.T["geometry_msgs/msg/Quaternion"](x=q[0], y=q[1], z=q[2], w=q[3]))))
-        self.add("/tf_static", "tf2_msgs/msg/TFMessage", t, transforms=tfs)
+        self.add(topic, "tf2_msgs/msg/TFMessage", t, transforms=tfs)
 
     def write(self, path: Path, storage: StoragePlugin = StoragePlugin.MCAP) -> Path:
         conns: dict[str, object] = {}
@@ -123,14 +124,19 @@ def stamp(i: int, hz: float = 30.0) -> int:
     return T0 + int(round(i * 1e9 / hz))
 
 
-def raw_bag(path: Path, ros1: bool = True, depth_encoding: str = "16UC1", depth=None) -> Path:
-    """bgr8 colour + raw depth + CameraInfo (colour and depth) + 50 Hz odometry + a two-link /tf_static,
-    with an infrared mono8 stream as a distractor for colour detection."""
+def raw_bag(path: Path, ros1: bool = True, depth_encoding: str = "16UC1", depth=None, tf_topic="/tf_static") -> Path:
+    """bgr8 colour + raw depth + CameraInfo (colour and depth) + 50 Hz odometry + a two-link static TF
+    (once on /tf_static, or repeated on /tf beside the moving odom->base_link), with an infrared mono8
+    stream as a distractor for colour detection."""
     bag = Bag(ros1)
-    bag.static_tf(T0, [("base_link", "camera_link", T_BASE_LINK),
-                       ("camera_link", "camera_color_optical_frame", T_LINK_OPTICAL)])
+    mount = [("base_link", "camera_link", T_BASE_LINK), ("camera_link", "camera_color_optical_frame", T_LINK_OPTICAL)]
+    if tf_topic == "/tf_static":
+        bag.tf(T0, mount)
     for i in range(N):
         t = stamp(i)
+        if tf_topic == "/tf":
+            bag.tf(t, [("odom", "base_link", geometry.pose_matrix(np.array([0.1 * i, 0, 0]), np.array([0, 0, 0, 1.0])))]
+                   + mount, "/tf")
         bag.image("/camera/color/image_raw", t, color_image(i)[..., ::-1], "bgr8")
         bag.image("/camera/infra1/image_rect_raw", t, color_image(i)[..., 0], "mono8")
         d = depth_image(i) if depth is None else depth(i)
@@ -170,13 +176,15 @@ def image_msgs(reader: SessionReader, topic: str) -> list:
 
 
 def depth_mm_of(reader: SessionReader) -> list[np.ndarray]:
-    return [np.asarray(m.data, np.uint8).view("<u2").reshape(m.height, m.width) for m in image_msgs(reader, topics.DEPTH)]
+    msgs = image_msgs(reader, topics.DEPTH)
+    return [np.asarray(m.data, np.uint8).view("<u2").reshape(m.height, m.width) for m in msgs]
 
 
 # --- 1. round trips -------------------------------------------------------------------------------
 
-def test_ros1_raw_images_odometry_and_static_tf(tmp_path):
-    with run_import(raw_bag(tmp_path / "raw.bag"), tmp_path / "s.mcap", color_format="png") as r:
+@pytest.mark.parametrize("tf_topic", ["/tf_static", "/tf"])
+def test_ros1_raw_images_odometry_and_static_tf(tmp_path, tf_topic):
+    with run_import(raw_bag(tmp_path / "raw.bag", tf_topic=tf_topic), tmp_path / "s.mcap", color_format="png") as r:
         assert r.info.source_kind == "bag" and r.info.robot == "unknown"
         frames = list(r.frames())
         assert len(frames) == N
@@ -227,7 +235,8 @@ def expected_mm(i: int) -> np.ndarray:
 
 
 def test_32fc1_metres_become_millimetres(tmp_path):
-    with run_import(raw_bag(tmp_path / "f", ros1=False, depth_encoding="32FC1", depth=metres), tmp_path / "s.mcap") as r:
+    bag = raw_bag(tmp_path / "f", ros1=False, depth_encoding="32FC1", depth=metres)
+    with run_import(bag, tmp_path / "s.mcap") as r:
         got = depth_mm_of(r)
         assert len(got) == N and got[0][0, :6].tolist() == [0, 0, 0, 0, 0, 2001]
         for i, mm in enumerate(got):
@@ -271,7 +280,8 @@ def test_jackal_odometry_bag(cli, tmp_path):
 
 
 def test_nav2_mcap_odometry_and_amcl(cli, tmp_path):
-    code, out, err = cli("import", "bag", shared("bags/nav2_turtlebot.mcap"), "--odometry-only", "--out", tmp_path / "n.mcap")
+    bag = shared("bags/nav2_turtlebot.mcap")
+    code, out, err = cli("import", "bag", bag, "--odometry-only", "--out", tmp_path / "n.mcap")
     assert code == 0, err
     with SessionReader(tmp_path / "n.mcap") as r:
         assert r.topic_counts == {topics.ODOM: 2639, "/poses/amcl_pose": 135}
@@ -294,7 +304,10 @@ def test_missing_bag(cli, tmp_path):
 
 @pytest.mark.parametrize("kind", ["garbage_bag", "truncated_bag", "empty_bag", "garbage_mcap", "truncated_mcap"])
 def test_corrupt_bag(cli, tmp_path, kind):
-    good = raw_bag(tmp_path / "good.bag") if kind.endswith("_bag") else next(compressed_bag(tmp_path / "c")[0].glob("*.mcap"))
+    if kind.endswith("_bag"):
+        good = raw_bag(tmp_path / "good.bag")
+    else:
+        good = next(compressed_bag(tmp_path / "c")[0].glob("*.mcap"))
     data = good.read_bytes()
     content = {"garbage": b"#ROSBAG V2.0\n" + bytes(range(256)) * 20, "truncated": data[: len(data) * 2 // 3],
                "empty": b""}[kind.split("_")[0]]
@@ -306,9 +319,27 @@ def test_corrupt_bag(cli, tmp_path, kind):
 
 
 def test_unknown_depth_encoding(cli, tmp_path):
-    bag = raw_bag(tmp_path / "e.bag", depth_encoding="8UC3", depth=lambda i: color_image(i))
+    bag = raw_bag(tmp_path / "e.bag", depth_encoding="8UC3", depth=color_image)
     err = one_line_error(cli, bag, "--out", tmp_path / "o.mcap")
     assert "8UC3" in err and "/camera/aligned_depth_to_color/image_raw" in err and "e.bag" in err
+
+
+def test_unparsable_compressed_depth(cli, tmp_path):
+    bag = Bag(False)
+    bag.compressed("/camera/depth/image_raw/compressedDepth", T0, b"\0" * 12 + b"not a png", "16UC1; compressedDepth")
+    bag.image("/camera/color/image_raw", T0, color_image(0), "rgb8")
+    bag.camera_info("/camera/color/camera_info", T0, K)
+    err = one_line_error(cli, bag.write(tmp_path / "p"), "--out", tmp_path / "o.mcap")
+    assert "16UC1; compressedDepth" in err and "/camera/depth/image_raw/compressedDepth" in err
+
+
+def test_corrupt_chunk_mid_stream(cli, tmp_path):
+    """The index is fine, a compressed chunk is not: found while writing, and no output is left behind."""
+    data = bytearray(shared("bags/nav2_turtlebot.mcap").read_bytes())
+    data[len(data) // 2: len(data) // 2 + 64] = b"\xff" * 64
+    (tmp_path / "bad.mcap").write_bytes(bytes(data))
+    err = one_line_error(cli, tmp_path / "bad.mcap", "--odometry-only", "--out", tmp_path / "o.mcap")
+    assert "corrupt" in err and not list(tmp_path.glob("o.mcap*"))
 
 
 def test_depth_topic_not_in_bag(cli, tmp_path):

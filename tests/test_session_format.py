@@ -184,3 +184,20 @@ def test_pose_topic_names():
     assert topics.pose_source_of("/poses/colmap") == "colmap"
     with pytest.raises(ValueError):
         topics.pose_topic("../etc")
+
+
+def test_repeated_stamps_still_yield_every_frame(tmp_path):
+    """Bags can repeat header stamps: frames are paired by message position, not by stamp."""
+    path = tmp_path / "dup.mcap"
+    rgb = np.zeros((48, 64, 3), np.uint8)
+    stamps = [T0, T0 + 40_000_000, T0 + 40_000_000, T0 + 120_000_000]
+    with SessionWriter(path, SessionInfo(source_kind="synthetic"), color_format="png") as w:
+        w.write(CameraSample(T0, K, 64, 48))
+        for n, t in enumerate(stamps):
+            w.write(ColorSample(t, rgb=rgb + n))
+            w.write(DepthSample(t, np.full((48, 64), n + 1, np.uint16)))
+    with SessionReader(path) as r:
+        frames = list(r.frames())
+    assert len(frames) == 4
+    assert sorted(int(f.color[0, 0, 0]) for f in frames) == [0, 1, 2, 3]
+    assert all(f.color[0, 0, 0] + 1 == round(f.depth_m[0, 0] * 1000) for f in frames)  # pairs stay together

@@ -147,6 +147,8 @@ def encode_color(rgb: np.ndarray, fmt: str, jpeg_quality: int = 95) -> bytes:
 def decode_color(data: bytes | np.ndarray) -> np.ndarray | None:
     """JPEG/PNG bytes -> (H, W, 3) uint8 RGB, or None if the bytes are not an image."""
     buf = np.frombuffer(data, dtype=np.uint8) if not isinstance(data, np.ndarray) else data
+    if buf.size == 0:
+        return None
     bgr = cv2.imdecode(buf, cv2.IMREAD_COLOR)
     if bgr is None:
         return None

@@ -147,6 +147,8 @@ class SessionReader:
 
     def decoded(self, topic: str) -> list[tuple[int, Any]]:
         """(log time, message) of a small topic (poses, odometry, camera_info, tf_static)."""
+        if topic in (topics.COLOR, topics.DEPTH):
+            raise ValueError(f"{topic} is not decoded in bulk: use frames() or messages()")
         return self._scan()[1].get(topic, [])
 
     def stamps(self, topic: str) -> np.ndarray:
@@ -255,15 +257,19 @@ class SessionReader:
     def paired_messages(self, assoc: Association) -> Iterator[tuple[int, bytes, bytes]]:
         """(frame index, colour CDR, depth CDR) of the associated frames, in frame order, in one pass
         over the file; only the few messages between the two halves of a pair are held in memory."""
-        c_of = {int(assoc.color_stamps_ns[i]): k for k, (i, _) in enumerate(assoc.frames)}
-        d_of = {int(assoc.depth_stamps_ns[j]): k for k, (_, j) in enumerate(assoc.frames)}
+        # Keyed by each message's position in its topic (the scan used the same log-time order),
+        # not by stamp: bags can repeat a header stamp.
+        c_of = {i: k for k, (i, _) in enumerate(assoc.frames)}
+        d_of = {j: k for k, (_, j) in enumerate(assoc.frames)}
+        position = {topics.COLOR: 0, topics.DEPTH: 0}
         got_c: dict[int, bytes] = {}
         got_d: dict[int, bytes] = {}
         ready: list[int] = []
         next_k = 0
-        for topic, t, data in self.messages([topics.COLOR, topics.DEPTH]):
+        for topic, _, data in self.messages([topics.COLOR, topics.DEPTH]):
             is_color = topic == topics.COLOR
-            k = (c_of if is_color else d_of).get(t)
+            k = (c_of if is_color else d_of).get(position[topic])
+            position[topic] += 1
             if k is None:
                 continue
             (got_c if is_color else got_d)[k] = data
@@ -273,6 +279,8 @@ class SessionReader:
                 k = heapq.heappop(ready)
                 yield k, got_c.pop(k), got_d.pop(k)
                 next_k += 1
+        if next_k != len(assoc.frames):
+            raise UserInputError(self.path, f"only {next_k} of {len(assoc.frames)} frames could be read back")
 
     def _decode_frame(self, k: int, assoc: Association, cdata: bytes, ddata: bytes,
                       infos: list[CameraSample], info_stamps: np.ndarray) -> Frame:

@@ -10,6 +10,7 @@ sources without any frame change.
 
 from __future__ import annotations
 
+import os
 import re
 import struct
 from collections import deque
@@ -221,10 +222,8 @@ class BagSource:
             if first is None and plan[role] is not None and role != "odom":
                 raise UserInputError(self.path, f"{role} topic {plan[role]} has no messages")
             try:  # decode one image up front: a bad encoding fails before any file is written
-                if role == "color" and first is not None:
-                    decode_color(first, types[plan[role]])
-                elif role == "depth" and first is not None:
-                    decode_depth(first, types[plan[role]])
+                if role in ("color", "depth") and first is not None:
+                    (decode_color if role == "color" else decode_depth)(first, types[plan[role]])
             except ValueError as exc:
                 raise UserInputError(self.path, f"{role} topic {plan[role]}: {exc}") from None
         return plan
@@ -234,13 +233,13 @@ class BagSource:
         types = plan["types"]
         color, depth, named_depth = [], [], []
         for t, ty in types.items():
-            msg = self._first(reader, t) if ty in (IMAGE, COMPRESSED) and t not in (plan["color"], plan["depth"]) \
-                else None
-            if msg is None:
+            if t in (plan["color"], plan["depth"]) or ty not in (IMAGE, COMPRESSED):
+                continue
+            if (msg := self._first(reader, t)) is None:
                 continue
             kind = msg.encoding if ty == IMAGE else str(msg.format)
             packed_depth = ty == COMPRESSED and "compresseddepth" in kind.lower()
-            if (ty == IMAGE and kind in COLOR_ENCODINGS) or (ty == COMPRESSED and not packed_depth and "depth" not in t):
+            if (kind in COLOR_ENCODINGS) if ty == IMAGE else (not packed_depth and "depth" not in t):
                 color.append(t)
             elif (ty == IMAGE and kind in DEPTH_ENCODINGS) or packed_depth:
                 depth.append(t)
@@ -260,13 +259,9 @@ class BagSource:
                              "--color-topic, or import odometry alone with --odometry-only", types)
         if plan["info"] is None:  # the one sharing most of the colour topic's namespace
             ns = plan["color"].strip("/").split("/")
-
-            def shared(t: str) -> int:
-                parts = t.strip("/").split("/")
-                return next((i for i, (a, b) in enumerate(zip(ns, parts)) if a != b), min(len(ns), len(parts)))
-
             infos = [t for t, ty in types.items() if ty == CAMERA_INFO]
-            plan["info"] = min(infos, key=lambda t: (-shared(t), t), default=None)
+            plan["info"] = min(infos, default=None,
+                               key=lambda t: (-len(os.path.commonprefix([ns, t.strip("/").split("/")])), t))
         if plan["info"] is None:
             raise self._fail("no camera_info topic (sensor_msgs/CameraInfo); the colour intrinsics are needed", types)
 
