@@ -7,9 +7,9 @@ import sys
 
 from recorders import __version__
 from recorders.errors import UserInputError
-from rnrnav.commands import import_cmd, inspect_cmd, record_cmd, recover_cmd, view_cmd
+from rnrnav.commands import import_cmd, inspect_cmd, record_cmd, recover_cmd, sim_cmd, view_cmd
 
-COMMANDS = (import_cmd, record_cmd, inspect_cmd, recover_cmd, view_cmd)
+COMMANDS = (import_cmd, record_cmd, sim_cmd, inspect_cmd, recover_cmd, view_cmd)
 EXIT_USER_ERROR = 2
 
 

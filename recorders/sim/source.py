@@ -1,0 +1,93 @@
+"""`rnrnav sim record`: a simulated Jackal driving a route, recorded exactly like the real robot.
+
+Odometry at 50 Hz (one control step each), RGB-D at the Kinect's 30 Hz rendered at the pose of
+that instant, the true camera pose as /ground_truth/pose, and base_link -> camera on /tf_static.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Iterator
+
+import numpy as np
+
+from recorders.errors import UserInputError
+from recorders.messages import CameraSample, ColorSample, DepthSample, PoseSample, Sample, StaticTransformSample
+from recorders.recorder import RecorderConfig, RecordingResult, record
+from recorders.session.info import SessionInfo
+from recorders.sim.kinect import KinectConfig
+from recorders.sim.robot import CONTROL_DT_S, PHYSICS_HZ, SimRobot
+from recorders.sim.routes import route_commands
+from recorders.sim.worlds import make_world
+
+ROUTES = ("survey", "random", "landmarks")
+ODOM_HZ = 50
+
+
+@dataclass(frozen=True)
+class SimConfig:
+    world: str = "lab"  # lab, corridor or apartment:SEED
+    route: str = "survey"
+    seconds: float = 60.0
+    seed: int = 0
+    width: int = 640
+    height: int = 480
+
+
+class SimSource:
+    """A Source (see recorders/sources/base.py) backed by the simulator."""
+
+    def __init__(self, config: SimConfig) -> None:
+        if config.route not in ROUTES:
+            raise ValueError(f"unknown route {config.route!r}; expected one of {', '.join(ROUTES)}")
+        self.config = config
+        self.world = make_world(config.world)
+        self.rng = np.random.default_rng(config.seed)
+        kinect = KinectConfig(width=config.width, height=config.height)
+        self.kinect = kinect
+        start_xy = self.world.sample_free(self.rng, 0.6)
+        self.robot = SimRobot(self.world, (*start_xy, float(self.rng.uniform(-np.pi, np.pi))), config.seed, kinect)
+
+    def info(self) -> SessionInfo:
+        c = self.config
+        return SessionInfo(source_kind="sim", robot="jackal_sim", camera_model="kinect_v1_sim",
+                           source=f"sim world={c.world} route={c.route} seed={c.seed} {c.width}x{c.height}",
+                           description=f"simulated Jackal in {c.world}, route {c.route}")
+
+    def samples(self) -> Iterator[Sample | tuple[Sample, ...]]:
+        robot = self.robot
+        K = robot.intrinsics.K
+        w, h = robot.intrinsics.width, robot.intrinsics.height
+        odom_every = PHYSICS_HZ // ODOM_HZ
+        frame_every = PHYSICS_HZ // int(self.kinect.rate_hz)
+        yield StaticTransformSample(robot.stamp_ns, robot.jackal.T_base_camera())
+        commands = route_commands(self.world, robot.jackal, self.config.route, self.rng, CONTROL_DT_S)
+        n_steps = int(round(self.config.seconds * PHYSICS_HZ))
+        for step in range(n_steps + 1):
+            if step % odom_every == 0:
+                yield robot.jackal.odometry(robot.stamp_ns)
+            if step % frame_every == 0:
+                stamp = robot.stamp_ns
+                obs = robot.observe()
+                yield (CameraSample(stamp, K, w, h), ColorSample(stamp, rgb=obs.rgb), DepthSample(stamp, obs.depth_mm))
+                yield PoseSample(stamp, "ground_truth", robot.jackal.T_world_camera())
+            if step == n_steps:
+                break
+            next(commands, None)  # the route drives jackal.step for one control step
+            robot.steps += 1
+
+
+def record_simulation(config: SimConfig, out: Path, overwrite: bool = False,
+                      color_format: str = "jpeg") -> RecordingResult:
+    """Drive the route for `config.seconds` of simulated time and write the session (nothing dropped)."""
+    out = Path(out)
+    if out.exists() and not overwrite:
+        raise UserInputError(out, "already exists (pass --force to overwrite it)")
+    if out.suffix != ".mcap":
+        raise UserInputError(out, "session files must end in .mcap")
+    try:
+        source = SimSource(config)
+    except ValueError as exc:
+        raise UserInputError(None, str(exc)) from None
+    return record(source.samples(), out, source.info(), RecorderConfig(color_format=color_format, live=False))

@@ -1,0 +1,43 @@
+"""`rnrnav sim record --world lab --route survey --out a.mcap`."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+
+from rnrnav.commands.record_cmd import _resolution
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser("sim", help="the simulated Jackal with a Kinect v1 (record sessions with ground truth)",
+                       description="Simulated Jackal + Kinect v1 in indoor worlds.")
+    kinds = p.add_subparsers(dest="sim_command", required=True, metavar="COMMAND")
+    r = kinds.add_parser("record", help="drive a route and record a session like the real robot")
+    r.add_argument("--world", default="lab", help="lab, corridor or apartment:SEED (training data)")
+    r.add_argument("--route", default="survey", choices=("survey", "random", "landmarks"))
+    r.add_argument("--out", type=Path, required=True)
+    r.add_argument("--seconds", type=float, default=60.0, help="simulated seconds")
+    r.add_argument("--seed", type=int, default=0)
+    r.add_argument("--resolution", type=_resolution, default=(640, 480), help="WIDTHxHEIGHT (default 640x480)")
+    r.add_argument("--color-format", choices=("jpeg", "png"), default="jpeg")
+    r.add_argument("--force", action="store_true")
+    r.add_argument("--json", action="store_true")
+    r.set_defaults(run=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    from recorders.sim.source import SimConfig, record_simulation
+
+    w, h = args.resolution
+    config = SimConfig(args.world, args.route, args.seconds, args.seed, w, h)
+    result = record_simulation(config, args.out, args.force, args.color_format)
+    if args.json:
+        json.dump(result.to_dict(), sys.stdout, indent=2)
+        print()
+    else:
+        print(f"wrote {result.path}: {result.counts.get('/camera/color/image_raw/compressed', 0)} frames, "
+              f"{result.counts.get('/odom', 0)} odometry, {result.bytes_written / 1e6:.1f} MB "
+              f"in {result.wall_time_s:.1f} s")
+    return 0
