@@ -78,9 +78,9 @@ class KinectModel:
     def color(self, rgb_true: np.ndarray) -> np.ndarray:
         """(H, W, 3) float in [0, 1] -> (H, W, 3) uint8 with exposure jitter and sensor noise."""
         c = self.config
-        out = rgb_true * 255.0
+        out = rgb_true.astype(np.float32) * np.float32(255.0)
         if c.noise:
             target = 1.0 + c.exposure_jitter * self.rng.standard_normal()
             self.gain += 0.2 * (target - self.gain)
-            out = out * self.gain + self.rng.standard_normal(out.shape) * c.color_noise_std
-        return np.clip(out + 0.5, 0, 255).astype(np.uint8)
+            out = out * np.float32(self.gain) + self.rng.standard_normal(out.shape, dtype=np.float32) * np.float32(c.color_noise_std)
+        return np.clip(out + np.float32(0.5), 0, 255).astype(np.uint8)

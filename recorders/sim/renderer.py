@@ -48,24 +48,31 @@ class Renderer:
         self.world = world
         self._scene = rtcore_scene.EmbreeScene()
         TriangleMesh(self._scene, world.vertices[world.triangles].astype(np.float32))
-        self._atlas = np.stack([m.texture for m in world.materials]).astype(np.float32) / 255.0  # (M, S, S, 3)
-        self._stretch = np.array([m.stretch for m in world.materials], dtype=bool)
+        # One flat texel table so that a texel lookup is a single take(): index (m * S + y) * S + x.
+        self._atlas = np.stack([m.texture for m in world.materials]).reshape(-1, 3)
+        uv = world.tri_uv.astype(np.float32)
+        # Per triangle: uv0, uv1 - uv0, uv2 - uv0 (the affine texture map of its barycentrics).
+        self._tri_tex = np.concatenate([uv[:, 0], uv[:, 1] - uv[:, 0], uv[:, 2] - uv[:, 0]], axis=1)
+        self._tri_base = (world.tri_material.astype(np.int64) * TEXTURE_SIZE * TEXTURE_SIZE)
         self._normals = world.tri_normals
-        self._rays: dict[Intrinsics, np.ndarray] = {}
+        n = self._normals
+        self._tri_ceiling = (AMBIENT + CEILING_LIGHT * (np.clip(n[:, 2], 0, 1) * 0.5 + 0.5 * (1 - np.abs(n[:, 2])))
+                             ).astype(np.float32)
+        self._rays: dict[Intrinsics, tuple[np.ndarray, np.ndarray]] = {}
 
-    def _camera_rays(self, intr: Intrinsics) -> np.ndarray:
-        """(H*W, 3) optical-frame directions with z = 1, cached per intrinsics."""
+    def _camera_rays(self, intr: Intrinsics) -> tuple[np.ndarray, np.ndarray]:
+        """(H*W, 3) optical-frame directions with z = 1, and the same normalised; cached per intrinsics."""
         if intr not in self._rays:
             u, v = np.meshgrid(np.arange(intr.width, dtype=np.float64), np.arange(intr.height, dtype=np.float64))
-            d = np.stack([(u - intr.cx) / intr.fx, (v - intr.cy) / intr.fy, np.ones_like(u)], axis=-1)
-            self._rays[intr] = d.reshape(-1, 3)
+            d = np.stack([(u - intr.cx) / intr.fx, (v - intr.cy) / intr.fy, np.ones_like(u)], axis=-1).reshape(-1, 3)
+            self._rays[intr] = (d.astype(np.float32), (d / np.linalg.norm(d, axis=1, keepdims=True)).astype(np.float32))
         return self._rays[intr]
 
     def render(self, T_world_camera: np.ndarray, intr: Intrinsics) -> Render:
-        dirs_cam = self._camera_rays(intr)
-        R, t = T_world_camera[:3, :3], T_world_camera[:3, 3]
-        dirs = (dirs_cam @ R.T).astype(np.float32)
-        origins = np.broadcast_to(t.astype(np.float32), dirs.shape).copy()
+        dirs_cam, unit_cam = self._camera_rays(intr)
+        R = T_world_camera[:3, :3].astype(np.float32)
+        dirs = dirs_cam @ R.T
+        origins = np.broadcast_to(T_world_camera[:3, 3].astype(np.float32), dirs.shape).copy()
         hit = self._scene.run(origins, dirs, output=1)
         prim = hit["primID"]
         ok = prim >= 0
@@ -74,23 +81,24 @@ class Renderer:
         depth[ok] = hit["tfar"][ok]
         rgb = np.zeros((n, 3), np.float32)
         if ok.any():
-            rgb[ok] = self._shade(prim[ok], hit["u"][ok], hit["v"][ok], dirs[ok])
+            idx = np.flatnonzero(ok)
+            rgb[idx] = self._shade(prim[idx], hit["u"][idx], hit["v"][idx], unit_cam[idx], R)
         return Render(rgb.reshape(intr.height, intr.width, 3), depth.reshape(intr.height, intr.width))
 
-    def _shade(self, prim: np.ndarray, bu: np.ndarray, bv: np.ndarray, dirs: np.ndarray) -> np.ndarray:
-        w = self.world
-        uv = w.tri_uv[prim]  # (N, 3, 2)
-        b0 = (1.0 - bu - bv)[:, None]
-        tex = b0 * uv[:, 0] + bu[:, None] * uv[:, 1] + bv[:, None] * uv[:, 2]
-        mat = w.tri_material[prim]
-        stretch = self._stretch[mat]
-        tex = np.where(stretch[:, None], np.clip(tex, 0.0, 0.999999), tex - np.floor(tex))
-        tx = (tex[:, 0] * TEXTURE_SIZE).astype(np.int32)
-        ty = ((1.0 - tex[:, 1]) * TEXTURE_SIZE).astype(np.int32).clip(0, TEXTURE_SIZE - 1)
-        albedo = self._atlas[mat, ty, tx]
-        normal = self._normals[prim]
-        view = dirs / np.linalg.norm(dirs, axis=1, keepdims=True)
-        head = np.abs(np.einsum("ij,ij->i", normal, view))
-        ceiling = np.clip(normal[:, 2], 0.0, 1.0) * 0.5 + 0.5 * (1.0 - np.abs(normal[:, 2]))
-        light = AMBIENT + HEADLIGHT * head + CEILING_LIGHT * ceiling
-        return albedo * light[:, None]
+    def _shade(self, prim: np.ndarray, bu: np.ndarray, bv: np.ndarray, view_cam: np.ndarray,
+               R_world_camera: np.ndarray) -> np.ndarray:
+        """Texel of each hit times its light: ambient + ceiling light (per triangle) + headlight."""
+        t = self._tri_tex[prim]  # (N, 6)
+        tu = t[:, 0] + bu * t[:, 2] + bv * t[:, 4]
+        tv = t[:, 1] + bu * t[:, 3] + bv * t[:, 5]
+        tu -= np.floor(tu)  # tiling; posters span exactly [0, 1]
+        tv -= np.floor(tv)
+        tx = (tu * TEXTURE_SIZE).astype(np.int64)
+        ty = ((1.0 - tv) * TEXTURE_SIZE).astype(np.int64)
+        np.clip(ty, 0, TEXTURE_SIZE - 1, out=ty)
+        np.clip(tx, 0, TEXTURE_SIZE - 1, out=tx)
+        texel = self._atlas.take(self._tri_base[prim] + ty * TEXTURE_SIZE + tx, axis=0)
+        normal_cam = self._normals @ R_world_camera  # (T, 3): normals in the camera frame, once per frame
+        head = np.abs(np.einsum("ij,ij->i", normal_cam[prim], view_cam))
+        light = (self._tri_ceiling[prim] + HEADLIGHT * head) * (1.0 / 255.0)
+        return texel * light[:, None]

@@ -69,8 +69,9 @@ class OccupancyGrid:
         return out
 
     def inflated(self, radius_m: float) -> "OccupancyGrid":
-        """Configuration space of a disc robot of `radius_m`: obstacles grown by the radius."""
-        r = int(np.ceil(radius_m / self.resolution_m))
+        """Configuration space of a disc robot of `radius_m`: obstacles grown by the radius plus half a
+        cell diagonal, since the robot may stand anywhere inside a free cell."""
+        r = int(np.ceil((radius_m + self.resolution_m * np.sqrt(0.5)) / self.resolution_m))
         if r <= 0:
             return self
         kernel = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (2 * r + 1, 2 * r + 1))
@@ -220,14 +221,16 @@ class SceneBuilder:
                      list(self._landmarks))
 
     def _occupancy(self, vertices: np.ndarray, res: float) -> OccupancyGrid:
-        lo = vertices[:, :2].min(axis=0) - 2 * res
-        hi = vertices[:, :2].max(axis=0) + 2 * res
+        lo = vertices[:, :2].astype(np.float64).min(axis=0) - 2 * res
+        hi = vertices[:, :2].astype(np.float64).max(axis=0) + 2 * res
         shape = tuple(np.ceil((hi - lo) / res).astype(int))[::-1]  # (NY, NX)
         walkable = np.zeros(shape, np.uint8)
         blocked = np.zeros(shape, np.uint8)
         to_px = lambda p: np.round((np.asarray(p) - lo) / res - 0.5).astype(np.int32)  # noqa: E731
-        for a, b in self._floors:
-            cv2.rectangle(walkable, tuple(to_px(a) + 1), tuple(to_px(b) - 1), 1, thickness=-1)
+        for a, b in self._floors:  # the cells lying wholly on the floor
+            first = np.ceil((a - lo) / res - 1e-6).astype(np.int32)
+            last = np.floor((b - lo) / res + 1e-6).astype(np.int32) - 1
+            cv2.rectangle(walkable, tuple(int(v) for v in first), tuple(int(v) for v in last), 1, thickness=-1)
         for poly in self._obstacles:
             cv2.fillPoly(blocked, [to_px(poly)], 1)
         return OccupancyGrid(lo, res, (walkable == 0) | (blocked == 1))

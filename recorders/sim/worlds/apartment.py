@@ -1,0 +1,292 @@
+"""`apartment:SEED`: seeded random furnished apartments, for training data with endless variety.
+
+A rectangular footprint is split by recursive axis-aligned partition into 2-5 rooms; every split wall
+gets one door, so the rooms form a tree and all are reachable. Furniture stands against the walls,
+flush with its neighbours or at least MIN_GAP_M away (no slivers the robot could not use), never in
+front of a door. After building, the inflated free space is checked: a pocket cut off by furniture
+loses the piece that closes it, doors are widened if a room is cut off, until the robot's free space
+is one connected component. Posters on the walls are the landmarks that routes can visit.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import cv2
+import numpy as np
+
+from recorders.sim import materials as mt
+from recorders.sim.scene import Material, SceneBuilder, World
+
+WALL_T = 0.1
+DOOR_H = 2.05
+ROBOT_RADIUS_M = 0.25
+MIN_ROOM_M = 2.4
+MIN_GAP_M = 0.65  # gaps between furniture and walls are flush (< FLUSH_M) or at least this wide
+FLUSH_M = 0.03
+DOOR_CLEAR_M = 1.0  # nothing stands within this distance of a doorway, on either side
+POSTER_OFFSET_M = 0.01
+FINISH_OFFSET_M = 0.003  # room-specific wall finish in front of the shared wall boxes
+VIEW_M = 1.5  # posters get a free viewpoint this far in front of them (Landmark.viewpoint's default)
+
+Rect = tuple[float, float, float, float]  # x0, y0, x1, y1
+Box = tuple[float, float, float, float, float, float, str, "str | None", bool]  # lo, hi, material, top, bottom
+
+
+@dataclass
+class Door:
+    axis: int  # 0: its wall runs along x (constant y); 1: along y (constant x)
+    coord: float  # the wall's centre line
+    a: float  # the opening spans [a, b] along the wall
+    b: float
+
+
+@dataclass
+class Wall:
+    axis: int
+    coord: float
+    start: float
+    end: float
+    door: Door
+
+
+@dataclass
+class Room:
+    rect: Rect  # between wall centre lines (or the footprint's edges)
+    inner: Rect  # the floor between the wall faces
+    kind: str = "room"
+
+
+@dataclass
+class Piece:
+    """One piece of furniture: world-frame boxes and the rectangle they stand on."""
+
+    kind: str
+    room: int
+    footprint: Rect
+    boxes: list[Box]
+    height: float
+    uid: int = 0
+    parent: int | None = None  # chairs belong to their table: dropped together
+
+
+@dataclass
+class WallItem:
+    """A flat picture on a wall: a poster (landmark), a window or the (closed) entrance door."""
+
+    kind: str
+    room: int
+    side: int
+    along: tuple[float, float]
+    z: tuple[float, float]
+    material: str
+
+
+@dataclass
+class ApartmentPlan:
+    seed: int
+    size: tuple[float, float]
+    height: float
+    rooms: list[Room]
+    walls: list[Wall]
+    pieces: list[Piece] = field(default_factory=list)
+    items: list[WallItem] = field(default_factory=list)
+    rugs: list[Rect] = field(default_factory=list)
+    repairs: list[str] = field(default_factory=list)  # what the connectivity check changed
+
+
+# --- geometry helpers -------------------------------------------------------------------------------
+
+
+def _side(inner: Rect, s: int) -> tuple[float, np.ndarray, int, float, float]:
+    """Side s of a room (0: x0, 1: y0, 2: x1, 3: y1): face coordinate, inward normal, along axis, span."""
+    x0, y0, x1, y1 = inner
+    return [(x0, np.array([1.0, 0.0]), 1, y0, y1), (y0, np.array([0.0, 1.0]), 0, x0, x1),
+            (x1, np.array([-1.0, 0.0]), 1, y0, y1), (y1, np.array([0.0, -1.0]), 0, x0, x1)][s]
+
+
+def _on_side(inner: Rect, s: int, a: float, b: float, d0: float, d1: float) -> Rect:
+    """The rectangle [a, b] along side s, from d0 to d1 in front of its face."""
+    c, n, along, _, _ = _side(inner, s)
+    lo, hi = sorted((c + n[1 - along] * d0, c + n[1 - along] * d1))
+    return (a, lo, b, hi) if along == 0 else (lo, a, hi, b)
+
+
+def _gap(p: Rect, q: Rect) -> float:
+    dx = max(0.0, q[0] - p[2], p[0] - q[2])
+    dy = max(0.0, q[1] - p[3], p[1] - q[3])
+    return float(np.hypot(dx, dy))
+
+
+def _overlap(p: Rect, q: Rect, eps: float = 1e-6) -> bool:
+    return p[0] < q[2] - eps and q[0] < p[2] - eps and p[1] < q[3] - eps and q[1] < p[3] - eps
+
+
+def _grow(r: Rect, m: float) -> Rect:
+    return (r[0] - m, r[1] - m, r[2] + m, r[3] + m)
+
+
+def _place(local: tuple[float, float, list[Box]], rect: Rect, facing: np.ndarray) -> list[Box]:
+    """Local boxes (x' along the piece's width, y' away from its back, z up) into the world rectangle."""
+    w, d, boxes = local
+    f = np.asarray(facing, float)
+    r = np.array([f[1], -f[0]])
+    c = np.array([(rect[0] + rect[2]) / 2, (rect[1] + rect[3]) / 2])
+    out = []
+    for x0, y0, z0, x1, y1, z1, key, top, bottom in boxes:
+        pts = np.array([c + (x - w / 2) * r + (y - d / 2) * f for x in (x0, x1) for y in (y0, y1)])
+        (ax, ay), (bx, by) = pts.min(axis=0), pts.max(axis=0)
+        out.append((ax, ay, z0, bx, by, z1, key, top, bottom))
+    return out
+
+
+# --- furniture: local boxes, width along the wall, depth away from it --------------------------------
+
+
+def _b(x0: float, y0: float, z0: float, x1: float, y1: float, z1: float, key: str, top: str | None = None,
+       bottom: bool = False) -> Box:
+    return (x0, y0, z0, x1, y1, z1, key, top, bottom)
+
+
+def _legs(w: float, d: float, h: float, key: str, t: float = 0.045) -> list[Box]:
+    return [_b(x, y, 0, x + t, y + t, h, key) for x in (0.03, w - 0.03 - t) for y in (0.03, d - 0.03 - t)]
+
+
+def _table(rng: np.random.Generator, w: float, d: float, h: float) -> tuple[float, float, list[Box]]:
+    return w, d, [_b(0, 0, h - 0.035, w, d, h, "top", bottom=True), *_legs(w, d, h - 0.035, "metal")]
+
+
+def _chair(rng: np.random.Generator) -> tuple[float, float, list[Box]]:
+    body = str(rng.choice(["body_a", "body_b", "metal"]))
+    return 0.45, 0.47, [*_legs(0.45, 0.47, 0.43, body, 0.035), _b(0, 0, 0.43, 0.45, 0.47, 0.47, body, "fabric_b"),
+                        _b(0.02, 0, 0.47, 0.43, 0.04, 0.9, body)]
+
+
+def _sofa(rng: np.random.Generator, w: float) -> tuple[float, float, list[Box]]:
+    d, n = 0.9, (1 if w < 1.2 else int(rng.integers(2, 4)))
+    boxes = [_b(0, 0, 0.06, w, d, 0.42, "fabric_a"), _b(0, 0, 0.42, w, 0.22, 0.86, "fabric_a"),
+             _b(0, 0.22, 0.42, 0.18, d, 0.64, "fabric_a"), _b(w - 0.18, 0.22, 0.42, w, d, 0.64, "fabric_a")]
+    boxes += [_b(0.04, 0.04, 0, 0.1, 0.1, 0.06, "body_a"), _b(w - 0.1, d - 0.1, 0, w - 0.04, d - 0.04, 0.06, "body_a")]
+    cw = (w - 0.36) / n
+    boxes += [_b(0.18 + k * cw + 0.005, 0.22, 0.42, 0.18 + (k + 1) * cw - 0.005, d - 0.02, 0.52, "fabric_b")
+              for k in range(n)]
+    return w, d, boxes
+
+
+def _bed(rng: np.random.Generator) -> tuple[float, float, list[Box]]:
+    w, d = float(rng.choice([0.9, 1.4, 1.6, 1.8])), 2.05
+    boxes = [_b(0, 0, 0, w, 0.06, 1.0, "body_a"), _b(0, 0.06, 0, w, d, 0.32, "body_a"),
+             _b(0.03, 0.08, 0.32, w - 0.03, d - 0.03, 0.55, "fabric_b"),
+             _b(0.005, 0.62, 0.5, w - 0.005, d - 0.005, 0.6, "fabric_a")]
+    n = 1 if w < 1.2 else 2
+    pw = (w - 0.2) / n
+    boxes += [_b(0.1 + k * pw + 0.02, 0.12, 0.55, 0.1 + (k + 1) * pw - 0.02, 0.5, 0.68, "fabric_b") for k in range(n)]
+    return w, d, boxes
+
+
+def _drawers(w: float, d: float, h: float, rows: int, body: str) -> list[Box]:
+    """A carcass with a top slab, drawer fronts and handles."""
+    boxes = [_b(0, 0, 0, w, d - 0.02, h - 0.03, body), _b(0, 0, h - 0.03, w, d, h, body, "top")]
+    rh = (h - 0.1) / rows
+    for k in range(rows):
+        z0 = 0.07 + k * rh
+        boxes.append(_b(0.02, d - 0.02, z0 + 0.01, w - 0.02, d, z0 + rh - 0.01, "door"))
+        boxes.append(_b(w / 2 - 0.08, d, z0 + rh / 2 - 0.01, w / 2 + 0.08, d + 0.02, z0 + rh / 2 + 0.01, "metal"))
+    return boxes
+
+
+def _dresser(rng: np.random.Generator) -> tuple[float, float, list[Box]]:
+    w, d, h = float(rng.uniform(0.8, 1.4)), 0.45, float(rng.uniform(0.75, 0.95))
+    return w, d + 0.02, _drawers(w, d, h, 3, str(rng.choice(["body_a", "body_b"])))
+
+
+def _nightstand(rng: np.random.Generator) -> tuple[float, float, list[Box]]:
+    return 0.45, 0.42, _drawers(0.45, 0.4, 0.55, 2, "body_a")
+
+
+def _wardrobe(rng: np.random.Generator) -> tuple[float, float, list[Box]]:
+    w, d, h = float(rng.uniform(1.0, 2.0)), 0.6, float(rng.uniform(2.0, 2.2))
+    body, n = str(rng.choice(["body_a", "body_b"])), int(np.ceil(w / 0.55))
+    boxes = [_b(0, 0, 0, w, d - 0.02, h, body)]
+    for k in range(n):
+        x0, x1 = k * w / n, (k + 1) * w / n
+        boxes.append(_b(x0 + 0.005, d - 0.02, 0.03, x1 - 0.005, d, h - 0.03, "door"))
+        hx = x1 - 0.06 if k % 2 == 0 else x0 + 0.04
+        boxes.append(_b(hx, d, 0.95, hx + 0.02, d + 0.02, 1.25, "metal"))
+    return w, d + 0.02, boxes
+
+
+def _bookshelf(rng: np.random.Generator) -> tuple[float, float, list[Box]]:
+    w, d, h = float(rng.uniform(0.8, 1.6)), 0.32, float(rng.uniform(1.7, 2.1))
+    body, t = str(rng.choice(["body_a", "body_b"])), 0.025
+    boxes = [_b(0, 0, 0, t, d, h, body), _b(w - t, 0, 0, w, d, h, body), _b(t, 0, 0, w - t, 0.015, h, body),
+             _b(t, 0, 0, w - t, d, 0.08, body), _b(t, 0, h - t, w - t, d, h, body)]
+    levels = int((h - 0.1) // 0.36)
+    lh = (h - 0.08 - t) / levels
+    for k in range(levels):
+        z = 0.08 + k * lh
+        if k:
+            boxes.append(_b(t, 0.015, z - t, w - t, d, z, body))
+        x = t + rng.uniform(0.0, 0.1)
+        while x < w - t - 0.06:
+            if rng.random() < 0.12:
+                x += rng.uniform(0.05, 0.2)
+                continue
+            bw = rng.uniform(0.02, 0.05)
+            if x + bw > w - t - 0.005:
+                break
+            bh, bd = rng.uniform(0.15, min(0.3, lh - 0.04)), rng.uniform(0.17, d - 0.04)
+            boxes.append(_b(x, 0.015, z, x + bw, 0.015 + bd, z + bh, f"book{int(rng.integers(4))}"))
+            x += bw + 0.002
+    return w, d, boxes
+
+
+def _tv_stand(rng: np.random.Generator) -> tuple[float, float, list[Box]]:
+    w, d, h = float(rng.uniform(1.2, 1.8)), 0.42, 0.5
+    tw, th = float(rng.uniform(0.9, min(1.3, w))), float(rng.uniform(0.55, 0.75))
+    x0 = (w - tw) / 2
+    boxes = _drawers(w, d - 0.02, h, 1, "body_b")
+    boxes += [_b(w / 2 - 0.12, 0.1, h, w / 2 + 0.12, 0.3, h + 0.06, "screen"),
+              _b(x0, 0.17, h + 0.06, x0 + tw, 0.22, h + 0.06 + th, "screen")]
+    return w, d, boxes
+
+
+def _counter(rng: np.random.Generator, w: float) -> tuple[float, float, list[Box]]:
+    d, body = 0.62, str(rng.choice(["body_a", "body_b"]))
+    boxes = [_b(0, 0, 0, w, d - 0.06, 0.1, "plinth"), _b(0, 0, 0.1, w, d - 0.04, 0.87, body),
+             _b(0, 0, 0.87, w, d, 0.9, "top"), _b(0, 0, 1.45, w, 0.35, 2.1, body, bottom=True)]
+    n = max(1, int(round(w / 0.6)))
+    for k in range(n):
+        x0, x1 = k * w / n + 0.005, (k + 1) * w / n - 0.005
+        boxes += [_b(x0, d - 0.04, 0.12, x1, d - 0.02, 0.85, "door"), _b(x0, 0.35, 1.47, x1, 0.37, 2.08, "door")]
+    sx = float(rng.uniform(0.1, max(0.1, w - 0.7)))
+    boxes.append(_b(sx, 0.12, 0.9, sx + 0.55, 0.5, 0.905, "metal"))
+    return w, d, boxes
+
+
+def _fridge(rng: np.random.Generator) -> tuple[float, float, list[Box]]:
+    h = float(rng.uniform(1.7, 1.95))
+    return 0.62, 0.66, [_b(0, 0, 0, 0.62, 0.64, h, "metal"), _b(0.01, 0.64, 0.02, 0.61, 0.66, 0.95, "metal"),
+                        _b(0.01, 0.64, 0.97, 0.61, 0.66, h - 0.02, "metal"),
+                        _b(0.52, 0.66, 0.75, 0.54, 0.68, 1.2, "plinth")]
+
+
+def _plant(rng: np.random.Generator) -> tuple[float, float, list[Box]]:
+    h = float(rng.uniform(0.9, 1.5))
+    return 0.42, 0.42, [_b(0.06, 0.06, 0, 0.36, 0.36, 0.36, "pot"), _b(0, 0, 0.36, 0.42, 0.42, h * 0.75, "leaves"),
+                        _b(0.08, 0.08, h * 0.75, 0.34, 0.34, h, "leaves")]
+
+
+FURNITURE = {"bed": _bed, "dresser": _dresser, "nightstand": _nightstand, "wardrobe": _wardrobe,
+             "bookshelf": _bookshelf, "tv_stand": _tv_stand, "fridge": _fridge, "plant": _plant,
+             "armchair": lambda rng: _sofa(rng, 0.85)}
+MENUS = {  # per room kind: (piece, probability), in placement order
+    "living": [("sofa", 1.0), ("tv_stand", 0.8), ("bookshelf", 0.8), ("armchair", 0.5), ("plant", 0.6),
+               ("dresser", 0.3), ("plant", 0.3)],
+    "bedroom": [("bed", 1.0), ("nightstand", 0.8), ("wardrobe", 0.9), ("dresser", 0.4), ("desk", 0.35),
+                ("plant", 0.3)],
+    "kitchen": [("counter", 1.0), ("fridge", 0.8), ("dining", 0.7), ("bookshelf", 0.2), ("plant", 0.3)],
+    "office": [("desk", 1.0), ("bookshelf", 0.9), ("bookshelf", 0.5), ("dresser", 0.5), ("armchair", 0.3),
+               ("plant", 0.5)],
+    "dining": [("dining", 1.0), ("dresser", 0.8), ("bookshelf", 0.5), ("plant", 0.5)],
+}
