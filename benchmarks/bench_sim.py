@@ -70,7 +70,7 @@ def write_figure(path: Path) -> None:
     import cv2
 
     rows = []
-    for name, pose in (("lab", (5.0, 2.6, 1.9)), ("corridor", (3.0, 1.0, 0.05))):
+    for name, pose in (("lab", (5.0, 5.5, 0.75 * np.pi)), ("corridor", (3.0, 1.0, 0.05))):
         world = make_world(name)
         robot = SimRobot(world, pose, seed=0, kinect=KinectConfig())
         obs = robot.observe()

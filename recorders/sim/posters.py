@@ -65,3 +65,22 @@ def whiteboard(seed: int) -> np.ndarray:
     cv2.circle(img, (60, 200), 30, colors[1], 2)
     img[:6], img[-6:], img[:, :6], img[:, -6:] = 160, 160, 160, 160
     return img
+
+
+def bookshelf(seed: int) -> np.ndarray:
+    """Shelves of book spines in seeded colours and widths (stretched over a shelf's front)."""
+    rng = np.random.default_rng(seed)
+    img = np.full((TEXTURE_SIZE, TEXTURE_SIZE, 3), (96, 66, 40), np.uint8)
+    rows = 5
+    h = TEXTURE_SIZE // rows
+    for r in range(rows):
+        x = 4
+        while x < TEXTURE_SIZE - 8:
+            w = int(rng.integers(5, 14))
+            top = r * h + int(rng.integers(6, 16))
+            color = tuple(int(c) for c in rng.integers(30, 230, size=3))
+            cv2.rectangle(img, (x, top), (min(x + w, TEXTURE_SIZE - 5), (r + 1) * h - 5), color, -1)
+            cv2.line(img, (x, top + 6), (min(x + w, TEXTURE_SIZE - 5), top + 6), (235, 220, 180), 1)
+            x += w + int(rng.integers(0, 3))
+        img[(r + 1) * h - 5 : (r + 1) * h] = (70, 45, 25)
+    return img

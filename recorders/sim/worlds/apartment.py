@@ -290,3 +290,248 @@ MENUS = {  # per room kind: (piece, probability), in placement order
                ("plant", 0.5)],
     "dining": [("dining", 1.0), ("dresser", 0.8), ("bookshelf", 0.5), ("plant", 0.5)],
 }
+FLOOR_KINDS = {"kitchen": "tiles", "dining": None, "bedroom": None, "office": None, "living": None}
+
+
+# --- layout -----------------------------------------------------------------------------------------
+
+
+def _partition(rng: np.random.Generator, W: float, D: float, n: int) -> tuple[list[Rect], list[Wall]]:
+    """Split the largest splittable rectangle until there are n rooms; each split wall has one door."""
+    rects, walls = [(0.0, 0.0, W, D)], []
+    while len(rects) < n:
+        for i in sorted(range(len(rects)), key=lambda k: -(rects[k][2] - rects[k][0]) * (rects[k][3] - rects[k][1])):
+            split = _split(rng, rects[i], walls)
+            if split is not None:
+                rects[i:i + 1], wall = split
+                walls.append(wall)
+                break
+        else:
+            break
+    return rects, walls
+
+
+def _split(rng: np.random.Generator, r: Rect, walls: list[Wall]) -> tuple[list[Rect], Wall] | None:
+    x0, y0, x1, y1 = r
+    w, h = x1 - x0, y1 - y0
+    for axis in ((1, 0) if w >= h else (0, 1)):  # wall along y (axis 1) cuts the width
+        lo, length = (x0, w) if axis == 1 else (y0, h)
+        s0, s1 = (y0, y1) if axis == 1 else (x0, x1)
+        if length < 2 * MIN_ROOM_M:
+            continue
+        for _ in range(12):
+            c = lo + round(rng.uniform(max(MIN_ROOM_M, 0.35 * length), min(length - MIN_ROOM_M, 0.65 * length)) / 0.05) * 0.05
+            ends_on = [v for v in walls if v.axis != axis and min(abs(v.coord - s0), abs(v.coord - s1)) < 1e-6
+                       and v.start < c < v.end]
+            if any(v.door.a - 0.35 < c < v.door.b + 0.35 for v in ends_on):
+                continue  # the new wall would end inside an existing doorway
+            dw = float(rng.uniform(0.8, 1.0))
+            a = float(rng.uniform(s0 + 0.4, s1 - 0.4 - dw))
+            wall = Wall(axis, c, s0, s1, Door(axis, c, a, a + dw))
+            halves = [(x0, y0, c, y1), (c, y0, x1, y1)] if axis == 1 else [(x0, y0, x1, c), (x0, c, x1, y1)]
+            return halves, wall
+    return None
+
+
+def _inner(r: Rect, W: float, D: float) -> Rect:
+    t = WALL_T / 2
+    return (r[0] + (t if r[0] > 1e-6 else 0), r[1] + (t if r[1] > 1e-6 else 0),
+            r[2] - (t if r[2] < W - 1e-6 else 0), r[3] - (t if r[3] < D - 1e-6 else 0))
+
+
+def _line(room: Room, s: int) -> float:
+    """The wall centre line (or footprint edge) behind side s."""
+    return room.rect[[0, 1, 2, 3][s]]
+
+
+def _doors_on(plan: ApartmentPlan, i: int, s: int) -> list[tuple[float, float]]:
+    along, line = _side(plan.rooms[i].inner, s)[2], _line(plan.rooms[i], s)
+    return [(w.door.a, w.door.b) for w in plan.walls if w.axis == along and abs(w.coord - line) < 1e-6]
+
+
+def _solid(spans: list[tuple[float, float]], lo: float, hi: float) -> list[tuple[float, float]]:
+    """[lo, hi] minus the given spans."""
+    out, start = [], lo
+    for a, b in sorted(spans):
+        if a > start + 1e-6:
+            out.append((start, min(a, hi)))
+        start = max(start, b)
+    if hi > start + 1e-6:
+        out.append((start, hi))
+    return [(a, b) for a, b in out if b - a > 1e-6]
+
+
+class _Planner:
+    """Places furniture, the entrance, windows and posters into a partitioned plan."""
+
+    def __init__(self, rng: np.random.Generator, plan: ApartmentPlan) -> None:
+        self.rng, self.plan, self.uid = rng, plan, 0
+        self.zones: list[tuple[int, Rect]] = []  # (room or -1 for all, rect) kept clear of furniture
+        for w in plan.walls:
+            a, b, c = w.door.a - 0.15, w.door.b + 0.15, w.coord
+            self.zones.append((-1, (a, c - DOOR_CLEAR_M, b, c + DOOR_CLEAR_M) if w.axis == 0
+                               else (c - DOOR_CLEAR_M, a, c + DOOR_CLEAR_M, b)))
+
+    def fits(self, i: int, rect: Rect, exempt: tuple[int, ...] = ()) -> bool:
+        x0, y0, x1, y1 = self.plan.rooms[i].inner
+        if rect[0] < x0 - 1e-6 or rect[1] < y0 - 1e-6 or rect[2] > x1 + 1e-6 or rect[3] > y1 + 1e-6:
+            return False
+        for d in (rect[0] - x0, rect[1] - y0, x1 - rect[2], y1 - rect[3]):
+            if FLUSH_M < d < MIN_GAP_M:
+                return False
+        if any(_overlap(rect, z) for _, z in self.zones):
+            return False
+        for p in self.plan.pieces:
+            if p.uid in exempt or p.room != i:
+                continue
+            g = _gap(rect, p.footprint)
+            if _overlap(rect, p.footprint) or FLUSH_M < g < MIN_GAP_M:
+                return False
+        return True
+
+    def add(self, kind: str, i: int, rect: Rect, local: tuple[float, float, list[Box]], facing: np.ndarray,
+            parent: int | None = None) -> Piece:
+        self.uid += 1
+        boxes = _place(local, rect, facing)
+        p = Piece(kind, i, rect, boxes, max(bx[5] for bx in boxes), self.uid, parent)
+        self.plan.pieces.append(p)
+        return p
+
+    def against_wall(self, i: int, local: tuple[float, float, list[Box]], sides: list[int] | None = None,
+                     depth: float | None = None) -> tuple[Rect, np.ndarray, int, float] | None:
+        """A spot with the piece's back to a wall: next to a neighbour, in a corner, or anywhere."""
+        w, d = local[0], depth if depth is not None else local[1]
+        inner = self.plan.rooms[i].inner
+        for s in (sides if sides is not None else [int(k) for k in self.rng.permutation(4)]):
+            c, n, along, lo, hi = _side(inner, s)
+            if hi - lo < w + 0.02:
+                continue
+            flush = []
+            for p in self.plan.pieces:
+                fp = p.footprint
+                if p.room == i and min(abs(fp[1 - along] - c), abs(fp[3 - along] - c)) < 0.05:
+                    flush += [fp[2 + along] + 0.005, fp[along] - 0.005 - w]
+            cands = [*self.rng.permutation(flush), *self.rng.permutation([lo + 0.01, hi - 0.01 - w]),
+                     *self.rng.uniform(lo + 0.01, hi - 0.01 - w, 3)]
+            for a in cands:
+                rect = _on_side(inner, s, float(a), float(a) + w, 0.01, 0.01 + d)
+                if self.fits(i, rect):
+                    return rect, n, s, float(a)
+        return None
+
+    def furnish(self, i: int) -> None:
+        room, rng = self.plan.rooms[i], self.rng
+        x0, y0, x1, y1 = room.inner
+        budget, sofa_side = 0.3 * (x1 - x0) * (y1 - y0), None
+        for kind, prob in MENUS[room.kind]:
+            used = sum((p.footprint[2] - p.footprint[0]) * (p.footprint[3] - p.footprint[1])
+                       for p in self.plan.pieces if p.room == i)
+            if rng.random() > prob or used > budget:
+                continue
+            if kind == "sofa":
+                local = _sofa(rng, float(rng.uniform(1.6, 2.4)))
+                spot = self.against_wall(i, local)
+                if spot is None:
+                    continue
+                rect, n, sofa_side, a = spot
+                sofa = self.add(kind, i, rect, local, n)
+                tw, td = float(rng.uniform(0.9, 1.2)), float(rng.uniform(0.5, 0.6))
+                ca = a + local[0] / 2
+                crect = _on_side(room.inner, sofa_side, ca - tw / 2, ca + tw / 2, 1.31, 1.31 + td)
+                if rng.random() < 0.8 and self.fits(i, crect, (sofa.uid,)):
+                    self.add("coffee_table", i, crect, _table(rng, tw, td, 0.42), n, sofa.uid)
+                    self.plan.rugs.append(_clip(_grow(crect, 0.45), room.inner))
+            elif kind == "desk":
+                w, d = float(rng.uniform(1.1, 1.5)), float(rng.uniform(0.6, 0.72))
+                spot = self.against_wall(i, (w, d, []), depth=d + 0.35)  # room for the chair
+                if spot is not None:
+                    rect, n, s, a = spot
+                    rect = _on_side(room.inner, s, a, a + w, 0.01, 0.01 + d)
+                    desk = self.add(kind, i, rect, _table(rng, w, d, 0.75), n)
+                    ca = a + w / 2 + float(rng.uniform(-0.15, 0.15))
+                    chair = _on_side(room.inner, s, ca - 0.225, ca + 0.225, d - 0.14, d + 0.33)
+                    self.add("chair", i, chair, _chair(rng), -n, desk.uid)
+            elif kind == "dining":
+                self.dining(i)
+            elif kind == "counter":
+                for s in [int(k) for k in rng.permutation(4)]:
+                    _, _, _, lo, hi = _side(room.inner, s)
+                    length = min(float(rng.uniform(1.8, 3.2)), hi - lo - 0.02)
+                    while length >= 1.2:
+                        spot = self.against_wall(i, (length, 0.62, []), sides=[s])
+                        if spot is not None:
+                            self.add(kind, i, spot[0], _counter(rng, length), spot[1])
+                            break
+                        length -= 0.3
+                    if length >= 1.2:
+                        break
+            else:
+                local = FURNITURE[kind](rng)
+                sides = None
+                if kind == "tv_stand" and sofa_side is not None:
+                    sides = [(sofa_side + 2) % 4, *[k for k in range(4) if k != (sofa_side + 2) % 4]]
+                spot = self.against_wall(i, local, sides)
+                if spot is not None:
+                    self.add(kind, i, spot[0], local, spot[1])
+
+    def dining(self, i: int) -> None:
+        """A table with chairs tucked in: in the middle of the room, else with one long side to a wall."""
+        rng, inner = self.rng, self.plan.rooms[i].inner
+        w, d = float(rng.uniform(1.2, 1.8)), float(rng.uniform(0.8, 0.95))
+        long_x = (inner[2] - inner[0]) >= (inner[3] - inner[1])
+        lx, ly = (w, d) if long_x else (d, w)
+        cx = (inner[0] + inner[2]) / 2 + float(rng.uniform(-0.3, 0.3))
+        cy = (inner[1] + inner[3]) / 2 + float(rng.uniform(-0.3, 0.3))
+        table = (cx - lx / 2, cy - ly / 2, cx + lx / 2, cy + ly / 2)
+        ext = 0.32
+        if not self.fits(i, _grow(table, ext)):
+            spot = self.against_wall(i, (w + 2 * ext, d + ext, []))
+            if spot is None:
+                return
+            rect, n, s, a = spot
+            table = _on_side(inner, s, a + ext, a + ext + w, 0.01, 0.01 + d)
+        t = self.add("dining_table", i, table, _table(rng, table[2] - table[0], table[3] - table[1], 0.75),
+                     np.array([0.0, 1.0]))
+        tx0, ty0, tx1, ty1 = table
+        seats: list[tuple[Rect, np.ndarray]] = []
+        for axis in (0, 1):  # chairs along the sides parallel to `axis`, facing the table
+            lo, hi = (tx0, tx1) if axis == 0 else (ty0, ty1)
+            k = max(1, int((hi - lo) // 0.65))
+            for c in lo + (np.arange(k) + 0.5) * (hi - lo) / k:
+                for sgn in (-1, 1):
+                    edge = (ty0 if sgn < 0 else ty1) if axis == 0 else (tx0 if sgn < 0 else tx1)
+                    a0, a1 = sorted((edge - sgn * 0.15, edge + sgn * 0.32))
+                    rect = (c - 0.225, a0, c + 0.225, a1) if axis == 0 else (a0, c - 0.225, a1, c + 0.225)
+                    facing = np.array([0.0, -sgn]) if axis == 0 else np.array([-sgn, 0.0])
+                    seats.append((rect, facing))
+        for rect, facing in seats:
+            if self.fits(i, rect, (t.uid,)):
+                self.add("chair", i, rect, _chair(rng), facing, t.uid)
+        self.plan.rugs.append(_clip(_grow(table, 0.6), inner))
+
+    def wall_slot(self, i: int, s: int, w: float, z0: float, outer_only: bool = False) -> tuple[float, float] | None:
+        """A free stretch of width w on side s: clear of doors, other pictures and furniture reaching z0."""
+        room, (W, D) = self.plan.rooms[i], self.plan.size
+        c, n, along, lo, hi = _side(room.inner, s)
+        line = _line(room, s)
+        if outer_only and not (abs(line) < 1e-6 or abs(line - (W if along == 1 else D)) < 1e-6):
+            return None
+        blocked = [(a - 0.15, b + 0.15) for a, b in _doors_on(self.plan, i, s)]
+        blocked += [(it.along[0] - 0.25, it.along[1] + 0.25) for it in self.plan.items if (it.room, it.side) == (i, s)]
+        for p in self.plan.pieces:
+            fp = p.footprint
+            if p.room == i and min(abs(fp[1 - along] - c), abs(fp[3 - along] - c)) < 0.15 and p.height > z0 - 0.05:
+                blocked.append((fp[along] - 0.05, fp[2 + along] + 0.05))
+        spans = [(a, b) for a, b in _solid(blocked, lo + 0.15, hi - 0.15) if b - a >= w]
+        if not spans:
+            return None
+        a, b = spans[int(self.rng.integers(len(spans)))]
+        start = float(self.rng.uniform(a, b - w))
+        return start, start + w
+
+    def decorate(self, i: int, posters_wanted: int) -> None:
+        """The entrance is placed before furniture (it needs clearance); windows and posters after."""
+
+
+def _clip(r: Rect, bound: Rect) -> Rect:
+    return (max(r[0], bound[0]), max(r[1], bound[1]), min(r[2], bound[2]), min(r[3], bound[3]))

@@ -42,8 +42,8 @@ def make_corridor() -> World:
     b.add_landmark("fire_extinguisher", np.array([7.2, 0.22, 0.8]), np.array([0.0, 1.0, 0.0]))
     # Landmark 2: a notice board with a photograph on the north wall.
     y = WIDTH_M - e
-    b.add_quad(np.array([[13.4, y, 1.0], [14.8, y, 1.0], [14.8, y, 2.0], [13.4, y, 2.0]]), notice)
-    b.add_landmark("notice_board", np.array([14.1, y, 1.5]), np.array([0.0, -1.0, 0.0]))
+    b.add_quad(np.array([[13.4, y, 0.7], [14.8, y, 0.7], [14.8, y, 1.7], [13.4, y, 1.7]]), notice)
+    b.add_landmark("notice_board", np.array([14.1, y, 1.2]), np.array([0.0, -1.0, 0.0]))
     # Landmark 3: a bench along the south wall.
     b.add_box(np.array([20.0, 0.0, 0.0]), np.array([21.6, 0.42, 0.45]), bench)
     b.add_landmark("bench", np.array([20.8, 0.42, 0.3]), np.array([0.0, 1.0, 0.0]))

@@ -23,7 +23,8 @@ def make_lab() -> World:
     table_top = b.add_material(Material("table_top", mt.marble(rng), 1.0))
     chair = b.add_material(Material("chair", mt.fabric(rng), 0.5))
     red = b.add_material(Material("red_cabinet", mt.paint(rng, (190, 30, 30)), 1.0))
-    books = b.add_material(Material("bookshelf", mt.wallpaper(rng), 0.8))
+    shelf = b.add_material(Material("shelf", mt.wood(rng), 1.0))
+    books = b.add_material(Material("bookshelf", posters.bookshelf(5), stretch=True))
     poster_a = b.add_material(Material("poster_teddy", posters.photo(3), stretch=True))
     poster_b = b.add_material(Material("poster_office", posters.photo(30, crop="left"), stretch=True))
     board = b.add_material(Material("whiteboard", posters.whiteboard(7), stretch=True))
@@ -39,16 +40,18 @@ def make_lab() -> World:
     b.add_box(np.array([0.0, 5.4, 0.0]), np.array([0.55, 7.4, 1.3]), red)
     b.add_landmark("red_cabinet", np.array([0.55, 6.4, 0.8]), np.array([1.0, 0.0, 0.0]))
     # Landmark 2: the bookshelf against the east wall.
-    b.add_box(np.array([9.6, 3.8, 0.0]), np.array([WIDTH_M, 6.6, 2.0]), books)
+    b.add_box(np.array([9.6, 3.8, 0.0]), np.array([WIDTH_M, 6.6, 2.0]), shelf)
+    x = 9.6 - POSTER_OFFSET_M
+    b.add_quad(np.array([[x, 6.5, 0.05], [x, 3.9, 0.05], [x, 3.9, 1.95], [x, 6.5, 1.95]]), books)
     b.add_landmark("bookshelf", np.array([9.6, 5.2, 1.0]), np.array([-1.0, 0.0, 0.0]))
     # Landmark 3 and 4: photographs on the north and west walls.
     y = DEPTH_M - POSTER_OFFSET_M
-    b.add_quad(np.array([[2.0, y, 0.9], [3.4, y, 0.9], [3.4, y, 2.3], [2.0, y, 2.3]]), poster_a)
-    b.add_landmark("poster_teddy", np.array([2.7, y, 1.6]), np.array([0.0, -1.0, 0.0]))
+    b.add_quad(np.array([[2.0, y, 0.5], [3.4, y, 0.5], [3.4, y, 1.9], [2.0, y, 1.9]]), poster_a)
+    b.add_landmark("poster_teddy", np.array([2.7, y, 1.2]), np.array([0.0, -1.0, 0.0]))
     x = POSTER_OFFSET_M
-    b.add_quad(np.array([[x, 1.9, 0.9], [x, 3.3, 0.9], [x, 3.3, 2.3], [x, 1.9, 2.3]]), poster_b)
-    b.add_landmark("poster_office", np.array([x, 2.6, 1.6]), np.array([1.0, 0.0, 0.0]))
+    b.add_quad(np.array([[x, 1.9, 0.5], [x, 3.3, 0.5], [x, 3.3, 1.9], [x, 1.9, 1.9]]), poster_b)
+    b.add_landmark("poster_office", np.array([x, 2.6, 1.2]), np.array([1.0, 0.0, 0.0]))
     # Landmark 5: the whiteboard on the north wall, east of the poster.
-    b.add_quad(np.array([[6.2, y, 0.9], [8.6, y, 0.9], [8.6, y, 2.1], [6.2, y, 2.1]]), board)
-    b.add_landmark("whiteboard", np.array([7.4, y, 1.5]), np.array([0.0, -1.0, 0.0]))
+    b.add_quad(np.array([[6.2, y, 0.6], [8.6, y, 0.6], [8.6, y, 1.8], [6.2, y, 1.8]]), board)
+    b.add_landmark("whiteboard", np.array([7.4, y, 1.2]), np.array([0.0, -1.0, 0.0]))
     return b.build()
