@@ -66,7 +66,8 @@ def _mix(c0: Color, c1: Color, t: np.ndarray) -> np.ndarray:
 
 def _filtered(rng: np.random.Generator, filt: np.ndarray) -> np.ndarray:
     """White noise shaped by a frequency filter: periodic over the tile, zero mean, unit std."""
-    out = np.fft.irfft2(np.fft.rfft2(rng.standard_normal((N, N))) * filt, s=(N, N))
+    white = rng.standard_normal((N, N), dtype=np.float32)  # single precision: plenty for 8-bit output
+    out = np.fft.irfft2(np.fft.rfft2(white) * filt.astype(np.float32), s=(N, N))
     return (out - out.mean()) / max(float(out.std()), 1e-9)
 
 
@@ -119,8 +120,9 @@ def paint(rng: np.random.Generator, color: Color) -> np.ndarray:
     return _to_u8(c * shade[..., None] + 1.5 * smooth_noise(rng, 0.5)[..., None])
 
 
-def wood(rng: np.random.Generator, color: Color | None = None) -> np.ndarray:
-    """Planks along x with staggered butt joints, growth rings and fine grain."""
+def wood(rng: np.random.Generator, color: Color | None = None, joints: bool = True) -> np.ndarray:
+    """Planks along x with staggered butt joints (floors; `joints=False`: veneer boards for furniture),
+    growth rings and fine grain."""
     c = np.asarray(color, float) if color is not None else _pick(rng, "wood")
     rows = int(rng.choice([4, 5, 6, 8]))
     ph = N / rows
@@ -129,11 +131,11 @@ def wood(rng: np.random.Generator, color: Color | None = None) -> np.ndarray:
     xs = np.arange(N) + 0.5
     seg_rows, joint_rows = np.zeros((rows, N), int), np.zeros((rows, N), bool)
     for r in range(rows):  # per plank row: 1-2 butt joints, cyclic so the segment across x = 0 is one board
-        k = int(rng.integers(1, 3))
+        k = int(rng.integers(1, 3)) if joints else 1
         j = np.sort(np.mod(rng.uniform(0, N) + np.arange(k) * N / k + rng.uniform(-20, 20, k), N))
         j = np.sort(np.where(_cyc_dist(j, N) < 4.0, j + 8.0, j))  # keep joints off the tile edge
         seg_rows[r] = np.searchsorted(j, xs, side="right") % k + 3 * r
-        joint_rows[r] = np.min(np.abs((xs[:, None] - j + N / 2) % N - N / 2), axis=1) < 1.0
+        joint_rows[r] = joints & (np.min(np.abs((xs[:, None] - j + N / 2) % N - N / 2), axis=1) < 1.0)
     seg, joint = seg_rows[row[:, 0]], joint_rows[row[:, 0]]
     tone = rng.normal(1.0, 0.07, 3 * rows)[seg]
     freq = rng.uniform(1.5, 5.0, 3 * rows)[seg]
@@ -144,7 +146,7 @@ def wood(rng: np.random.Generator, color: Color | None = None) -> np.ndarray:
     t = np.clip(0.55 + 0.2 * np.sign(rings) * np.abs(rings) ** 0.6 + 0.12 * grain, 0, 1)
     img = _mix(c * 0.7, np.minimum(c * 1.2, 255), t) * tone[..., None]
     line = (_cyc_dist(_YY, ph) < 1.0) | joint
-    img[line] *= 0.55
+    img[line] *= 0.55 if joints else 0.8
     return _to_u8(img)
 
 
@@ -228,7 +230,7 @@ def fabric(rng: np.random.Generator, color: Color | None = None) -> np.ndarray:
     """Woven cloth: plain weave micro-structure, dyed plain, striped or checked."""
     c = np.asarray(color, float) if color is not None else _pick(rng, "fabric")
     p = int(rng.choice([4, 8]))
-    over = ((np.floor(_XX / (p / 2)) + np.floor(_YY / (p / 2))) % 2 == 0)
+    over = ((np.floor((_XX + p / 4) / (p / 2)) + np.floor((_YY + p / 4) / (p / 2))) % 2 == 0)  # edge mid-cell
     thread = np.where(over, 0.5 + 0.5 * np.cos(2 * np.pi * _XX / p), 0.5 + 0.5 * np.cos(2 * np.pi * _YY / p))
     slub = np.where(over, smooth_noise(rng, 1.0, (1.0, 12.0)), smooth_noise(rng, 1.0, (12.0, 1.0)))
     kind = rng.choice(["weave", "stripes", "checks"])
@@ -390,6 +392,8 @@ def random_material(rng: np.random.Generator, role: str, kind: str | None = None
         tex = tiles(rng, _pick(rng, "ceiling"), per_side=2)
     elif kind in ("plaster", "wallpaper") and palette in ("wall", "ceiling"):
         tex = GENERATORS[kind](rng, _pick(rng, palette))
+    elif kind == "wood" and role in ("furniture", "door"):
+        tex = wood(rng, joints=False)
     else:
         tex = GENERATORS[kind](rng)
     return Material(f"{role}_{kind}", tex, float(period))
