@@ -105,3 +105,51 @@ def log_trajectory(rec: Any, name: str, positions: np.ndarray) -> None:
 def close(rec: Any) -> None:
     rec.flush()
     rec.disconnect()
+
+
+# --- training logs ------------------------------------------------------------------------------
+
+TRAIN_STEP = "step"
+
+
+def open_training_log(path: str | Path, name: str) -> Any:
+    rr = _rr()
+    rec = rr.RecordingStream(APPLICATION_ID)
+    rec.save(str(path))
+    rec.send_recording_name(name)
+    return rec
+
+
+def log_training_step(rec: Any, step: int, stats: dict[str, float]) -> None:
+    rr = _rr()
+    rec.set_time(TRAIN_STEP, sequence=int(step))
+    for key, value in stats.items():
+        rec.log(f"train/{key}", rr.Scalars(float(value)))
+
+
+def log_training_sample(rec: Any, step: int, target_rgb: np.ndarray, rendered_rgb: np.ndarray) -> None:
+    rr = _rr()
+    rec.set_time(TRAIN_STEP, sequence=int(step))
+    rec.log("train/sample/target", rr.Image(target_rgb))
+    rec.log("train/sample/render", rr.Image(rendered_rgb))
+
+
+# --- maps ---------------------------------------------------------------------------------------
+
+MAP = "world/map"
+
+
+def log_map(rec: Any, latent_rgb: np.ndarray, weights: np.ndarray, occupancy: np.ndarray, cell_m: float,
+            origin_xy: tuple[float, float], occupancy_resolution_m: float) -> None:
+    """PCA colours of M, the weight mask N and the occupancy as images, plus M as coloured cells in 3-D.
+
+    Map images are indexed [u, v] = [x, y]; they are logged transposed so that image rows run along y."""
+    rr = _rr()
+    rec.log(f"{MAP}/latent_pca", rr.Image(np.ascontiguousarray(latent_rgb.transpose(1, 0, 2))), static=True)
+    rec.log(f"{MAP}/weights", rr.DepthImage(np.ascontiguousarray(weights.T.astype(np.float32)), colormap="viridis"), static=True)
+    palette = np.array([[40, 40, 40], [230, 230, 230], [200, 40, 40]], np.uint8)
+    rec.log(f"{MAP}/occupancy", rr.Image(palette[occupancy.clip(0, 2)]), static=True)
+    u, v = np.nonzero(weights > 0)
+    centres = np.stack([origin_xy[0] + (u + 0.5) * cell_m, origin_xy[1] + (v + 0.5) * cell_m, np.zeros(len(u))], axis=1)
+    rec.log(f"{MAP}/cells", rr.Boxes3D(centers=centres, half_sizes=[[cell_m / 2, cell_m / 2, 0.01]] * len(u),
+                                         colors=latent_rgb[u, v]), static=True)

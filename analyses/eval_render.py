@@ -1,0 +1,105 @@
+"""`rnrnav eval-render SESSION --out DIR`: the paper's rendering protocol (section V-B-1) per variant.
+
+The map is built from a uniform 10 % of the frames; *Seen* renders those frames, *Full* all frames
+(uniformly subsampled to at most `max_frames` each, to bound the time on a CPU; the counts used are
+reported). Metrics at the standardised resolution (fx = fy = 128): PSNR, SSIM, LPIPS (null without
+AlexNet weights on the machine).
+"""
+
+from __future__ import annotations
+
+import json
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import torch
+
+from analyses.image_metrics import ImageMetrics
+from analyses.render_report import summary_details, table_markdown, write_grid_png, write_metrics_json
+from recorders.errors import UserInputError
+from recorders.session.reader import SessionReader
+from workbench.mapping import map_from_frames, posed_frames, to_tensors
+from workbench.rnrmap.checkpoint import load_checkpoint, shipped
+from workbench.rnrmap.config import VARIANTS
+from workbench.rnrmap.registration import MapFrame
+
+
+@dataclass(frozen=True)
+class EvalRenderConfig:
+    session: Path
+    out: Path
+    variants: tuple[str, ...] = VARIANTS
+    checkpoints: dict[str, Path] = field(default_factory=dict)  # default: the shipped ones
+    seen_every: int = 10  # a uniform 10 % of the frames build the map
+    max_frames: int = 100  # per split
+    pose_source: str = "auto"
+    grid_rows: int = 4
+
+
+@dataclass
+class EvalRenderResult:
+    out: Path
+    metrics: dict[str, Any]
+    wall_s: float
+
+
+def _uniform(indices: list[int], n: int) -> list[int]:
+    if len(indices) <= n:
+        return list(indices)
+    return [indices[int(i)] for i in np.linspace(0, len(indices) - 1, n).round().astype(int)]
+
+
+@torch.no_grad()
+def eval_render(config: EvalRenderConfig) -> EvalRenderResult:
+    t0 = time.perf_counter()
+    unknown = [v for v in config.variants if v not in VARIANTS]
+    if unknown:
+        raise UserInputError(None, f"unknown variant(s) {', '.join(unknown)}; expected {', '.join(VARIANTS)}")
+    models = {v: load_checkpoint(config.checkpoints.get(v, shipped(v)), expect_variant=v) for v in config.variants}
+    with SessionReader(config.session) as reader:
+        source = reader.resolve_pose_source(config.pose_source)
+        if source is None:
+            raise UserInputError(config.session, "has no poses to evaluate against")
+        frames = [(rgb, depth, K, T) for rgb, depth, K, T, _ in posed_frames(reader, source, 1)]
+    if len(frames) < config.seen_every:
+        raise UserInputError(config.session, f"has only {len(frames)} posed frames; need at least {config.seen_every}")
+    seen = list(range(0, len(frames), config.seen_every))
+    splits = {"seen": _uniform(seen, config.max_frames), "full": _uniform(list(range(len(frames))), config.max_frames)}
+    centre = np.mean([frames[i][3][:3, 3] for i in seen], axis=0)
+    out = Path(config.out)
+    out.mkdir(parents=True, exist_ok=True)
+    results: dict[str, dict[str, dict]] = {}
+    grid_idx = _uniform(splits["full"], config.grid_rows)
+    renders: dict[str, list[np.ndarray]] = {}
+    timings: dict[str, float] = {}
+    lpips_reason = None
+    for variant, (model, manifest) in models.items():
+        frame = MapFrame.centred_on(float(centre[0]), float(centre[1]), model.config.grid)
+        S, N, _ = map_from_frames(model, [frames[i] for i in seen], frame)
+        results[variant] = {}
+        t_r = time.perf_counter()
+        for split, idx in splits.items():
+            metrics = ImageMetrics.create()
+            for i in idx:
+                rgb, depth, K, T = frames[i]
+                _, _, Kt, Tt = to_tensors(rgb, depth, K, T)
+                pred = model.render(S[None], N[None], frame, Kt, Tt, rgb.shape[0], rgb.shape[1])["rgb"][0]
+                pred = pred.permute(1, 2, 0).numpy()
+                metrics.add(pred, rgb.astype(np.float32) / 255.0)
+                if split == "full" and i in grid_idx:
+                    renders.setdefault(variant, []).append((pred * 255 + 0.5).astype(np.uint8))
+            results[variant][split] = metrics.summary()
+            lpips_reason = results[variant][split].get("lpips_reason")
+        timings[variant] = (time.perf_counter() - t_r) / sum(len(v) for v in splits.values())
+    frames_count = {k: len(v) for k, v in splits.items()}
+    extra = {"session": str(config.session), "pose_source": source, "frames_total": len(frames),
+             "map_frames": len(seen), "lpips_reason": lpips_reason, "details": summary_details(results),
+             "checkpoints": {v: str(config.checkpoints.get(v, shipped(v))) for v in config.variants},
+             "render_s_per_frame": timings}
+    write_metrics_json(out / "metrics.json", results, frames_count, extra)
+    (out / "table.md").write_text(table_markdown(results, frames_count) + "\n")
+    write_grid_png(out / "renders.png", [frames[i][0] for i in grid_idx], renders)
+    return EvalRenderResult(out, json.loads((out / "metrics.json").read_text()), time.perf_counter() - t0)

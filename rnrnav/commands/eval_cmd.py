@@ -1,0 +1,35 @@
+"""`rnrnav eval-render SESSION --out DIR [--variants ...]`: the rendering-quality table (paper Table I)."""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    e = sub.add_parser("eval-render", help="PSNR/SSIM/LPIPS of each variant on a session (paper's Table I)")
+    e.add_argument("session", type=Path)
+    e.add_argument("--out", type=Path, required=True, help="folder for metrics.json, table.md, renders.png")
+    e.add_argument("--variants", nargs="+", default=["rnrmap", "weight", "pe", "rnrmap++"])
+    e.add_argument("--checkpoint", action="append", default=[], metavar="VARIANT=DIR",
+                   help="use this checkpoint for a variant instead of the shipped one")
+    e.add_argument("--max-frames", type=int, default=100, help="frames rendered per split (uniformly chosen)")
+    e.add_argument("--pose-source", default="auto")
+    e.set_defaults(run=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    from analyses.eval_render import EvalRenderConfig, eval_render
+    from recorders.errors import UserInputError
+
+    checkpoints = {}
+    for item in args.checkpoint:
+        if "=" not in item:
+            raise UserInputError(None, f"--checkpoint needs VARIANT=DIR, got {item!r}")
+        k, v = item.split("=", 1)
+        checkpoints[k] = Path(v)
+    result = eval_render(EvalRenderConfig(args.session, args.out, tuple(args.variants), checkpoints,
+                                          max_frames=args.max_frames, pose_source=args.pose_source))
+    print((args.out / "table.md").read_text())
+    print(f"wrote {args.out / 'metrics.json'}, {args.out / 'table.md'}, {args.out / 'renders.png'} in {result.wall_s:.0f} s")
+    return 0

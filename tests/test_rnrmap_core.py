@@ -1,0 +1,116 @@
+"""RNR-Map++ numerics: registration against a naive loop, fusion, rotation (eq. 7), standardisation."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+import torch
+
+from workbench.rnrmap.camera import backproject, positional_encoding, standard_size
+from workbench.rnrmap.config import GridConfig, ModelConfig
+from workbench.rnrmap.encoder import Encoder
+from workbench.rnrmap.registration import MapFrame, fuse, normalized, register, rotate_map
+
+
+def naive_register(latents, beta, points, valid, frame):
+    """Eq. 2/4 cell by cell, the slow obvious way."""
+    B, D, h, w = latents.shape
+    U, V, s = frame.grid.size_u, frame.grid.size_v, frame.grid.cell_m
+    S = torch.zeros(B, D, U, V, dtype=torch.float64)
+    N = torch.zeros(B, U, V, dtype=torch.float64)
+    for b in range(B):
+        for i in range(h):
+            for j in range(w):
+                if not valid[b, i, j]:
+                    continue
+                u = math.floor((float(points[b, i, j, 0]) - frame.origin_x) / s)
+                v = math.floor((float(points[b, i, j, 1]) - frame.origin_y) / s)
+                if 0 <= u < U and 0 <= v < V:
+                    S[b, :, u, v] += float(beta[b, i, j]) * latents[b, :, i, j].double()
+                    N[b, u, v] += float(beta[b, i, j])
+    return S, N
+
+
+def test_register_matches_the_naive_loop():
+    g = torch.Generator().manual_seed(0)
+    grid = GridConfig(16, 12, 0.25)
+    frame = MapFrame(-2.0, -1.5, grid)
+    lat = torch.randn(2, 5, 7, 9, generator=g)
+    beta = torch.rand(2, 7, 9, generator=g)
+    pts = torch.rand(2, 7, 9, 3, generator=g) * 5 - 2.5  # some fall outside the grid
+    valid = torch.rand(2, 7, 9, generator=g) > 0.2
+    S, N = register(lat, beta, pts, valid, frame)
+    S_ref, N_ref = naive_register(lat, beta, pts, valid, frame)
+    assert torch.allclose(S.double(), S_ref, atol=1e-5) and torch.allclose(N.double(), N_ref, atol=1e-6)
+
+
+def test_fusion_is_the_mask_weighted_average():
+    grid = GridConfig(4, 4, 1.0)
+    frame = MapFrame(0.0, 0.0, grid)
+    lat = torch.tensor([[[[1.0]], [[0.0]]], [[[0.0]], [[1.0]]]])  # two frames, D = 2, one pixel each
+    pts = torch.tensor([[[[1.5, 2.5, 0.0]]], [[[1.5, 2.5, 1.0]]]])
+    beta = torch.tensor([[[3.0]], [[1.0]]])
+    S, N = fuse(*register(lat, beta, pts, torch.ones(2, 1, 1, dtype=torch.bool), frame))
+    M = normalized(S, N)
+    assert N[1, 2] == 4.0 and torch.allclose(M[:, 1, 2], torch.tensor([0.75, 0.25]))
+    assert (N.sum() == 4.0) and M[:, 0, 0].abs().sum() == 0
+
+
+def test_rotate_map_quarter_turn_moves_x_to_y_and_keeps_weights():
+    U = V = 9
+    M = torch.zeros(1, 2, U, V)
+    N = torch.zeros(1, U, V)
+    M[0, :, 7, 4] = torch.tensor([1.0, -1.0])  # 3 cells along +x (u) from the centre cell (4, 4)
+    N[0, 7, 4] = 2.0
+    M_r, N_r = rotate_map(M, N, math.pi / 2)  # counter-clockwise: +x goes to +y
+    assert torch.argmax(N_r[0]).item() == 4 * V + 7
+    assert torch.isclose(N_r.sum(), torch.tensor(2.0), atol=1e-4)
+    assert torch.allclose(M_r[0, :, 4, 7], torch.tensor([1.0, -1.0]), atol=1e-4)
+    M_0, N_0 = rotate_map(M, N, 0.0)
+    assert torch.allclose(N_0, N, atol=1e-6) and torch.allclose(M_0, M, atol=1e-5)
+
+
+def test_rotate_map_keeps_the_importance_of_codes():
+    """Eq. 7: a cell rotated half-way between two cells keeps the weighted mean of their codes."""
+    M = torch.zeros(1, 1, 5, 5)
+    N = torch.zeros(1, 5, 5)
+    M[0, 0, 2, 2], N[0, 2, 2] = 1.0, 9.0
+    M[0, 0, 2, 3], N[0, 2, 3] = 3.0, 1.0
+    M_r, N_r = rotate_map(M, N, 0.3)
+    nz = N_r[0] > 1e-3
+    assert float(M_r[0, 0][nz].min()) >= 1.0 - 1e-4 and float(M_r[0, 0][nz].max()) <= 3.0 + 1e-4
+
+
+def test_standard_size_makes_the_focal_128():
+    w, h, K = standard_size(np.array([[525.0, 0, 319.5], [0, 525.0, 239.5], [0, 0, 1]]), 640, 480)
+    assert (w, h) == (156, 117) and abs(K[0, 0] - 128) < 0.5 and abs(K[1, 1] - 128) < 0.5
+    w, h, _ = standard_size(np.array([[1170.0, 0, 648], [0, 1170.0, 484], [0, 0, 1]]), 1296, 968)  # ScanNet colour
+    assert (w, h) == (142, 106)
+
+
+def test_backprojection_and_positional_encoding():
+    K = torch.tensor([[[2.0, 0, 1.0], [0, 2.0, 1.0], [0, 0, 1]]])
+    T = torch.eye(4)[None]
+    pts = backproject(torch.full((1, 3, 3), 2.0), K, T)
+    assert torch.allclose(pts[0, 1, 1], torch.tensor([0.0, 0.0, 2.0]))
+    assert torch.allclose(pts[0, 0, 2], torch.tensor([1.0, -1.0, 2.0]))
+    pe = positional_encoding(torch.tensor([[0.5, 0.0, -1.0]]), 3)
+    assert pe.shape == (1, 18) and torch.isclose(pe[0, 0], torch.sin(torch.tensor(0.5)))
+
+
+@pytest.mark.parametrize("variant", ["rnrmap", "weight", "pe", "rnrmap++"])
+def test_encoder_weights_follow_the_variant(variant):
+    cfg = ModelConfig.for_variant(variant, encoder_width=8, latent_dim=4, pe_bands=2)
+    enc = Encoder(cfg)
+    depth = torch.full((1, 12, 16), 2.0)
+    depth[:, :4] = 0.0  # no reading in the top rows
+    K = torch.tensor([[[16.0, 0, 7.5], [0, 16.0, 5.5], [0, 0, 1]]])
+    lat, beta, pts, valid = enc(torch.rand(1, 3, 12, 16), depth, K, torch.eye(4)[None])
+    assert lat.shape == (1, 4, 6, 8) and torch.allclose(lat.norm(dim=1), torch.ones(1, 6, 8), atol=1e-5)
+    assert (beta[~valid] == 0).all()
+    if cfg.weighted:
+        assert torch.isclose(beta.sum(), torch.tensor(1.0), atol=1e-5)  # softmax over the valid pixels
+    else:
+        assert (beta[valid] == 1).all()  # plain mean of eq. 2

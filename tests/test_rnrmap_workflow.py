@@ -1,0 +1,120 @@
+"""Training (resume, data-parallel), checkpoints, build-map, render and eval-render, end to end on tiny models."""
+
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import cv2
+import numpy as np
+import pytest
+import torch
+
+from recorders.errors import UserInputError
+from recorders.sim.source import SimConfig, record_simulation
+from tests.helpers.tiny_model import TINY
+from workbench.rnrmap.checkpoint import load_checkpoint
+from workbench.rnrmap.mapfile import OCC_FREE, OCC_OCCUPIED, RNRMap
+from workbench.rnrmap.training import TrainConfig, train_autoencoder
+
+REPO = Path(__file__).resolve().parents[1]
+
+
+@pytest.fixture(scope="module")
+def session(tmp_path_factory) -> Path:
+    path = tmp_path_factory.mktemp("rnr") / "syn.mcap"
+    record_simulation(SimConfig("lab", "survey", 3.0, 0, 160, 120), path)
+    return path
+
+
+def _train(session: Path, out: Path, variant: str = "rnrmap++", steps: int = 2):
+    return train_autoencoder(TrainConfig((session,), out, variant, steps=steps, every=2, rerun=False,
+                                         model_overrides=TINY, checkpoint_every=1))
+
+
+@pytest.fixture(scope="module")
+def checkpoints(session, tmp_path_factory) -> dict[str, Path]:
+    root = tmp_path_factory.mktemp("ckpt")
+    return {v: _train(session, root / v.replace("+", "p"), v).out for v in ("rnrmap", "weight", "pe", "rnrmap++")}
+
+
+def test_training_resumes_where_it_stopped(session, tmp_path):
+    first = _train(session, tmp_path / "run", steps=2)
+    assert first.resumed_from == 0
+    second = _train(session, tmp_path / "run", steps=4)
+    assert second.resumed_from == 2
+    rows = (tmp_path / "run" / "loss.csv").read_text().strip().splitlines()
+    assert [r.split(",")[0] for r in rows[1:]] == ["1", "2", "3", "4"]
+    model, manifest = load_checkpoint(tmp_path / "run", expect_variant="rnrmap++")
+    assert manifest["meta"]["steps"] == 4 and np.isfinite(manifest["meta"]["final_loss"])
+
+
+def test_checkpoint_errors_are_clear(checkpoints, tmp_path, cli, session):
+    with pytest.raises(UserInputError, match="variant 'rnrmap', expected 'pe'"):
+        load_checkpoint(checkpoints["rnrmap"], expect_variant="pe")
+    bad = tmp_path / "bad"
+    bad.mkdir()
+    for name in ("checkpoint.json", "model.safetensors"):
+        (bad / name).write_bytes((checkpoints["pe"] / name).read_bytes())
+    data = bytearray((bad / "model.safetensors").read_bytes())
+    data[-5] ^= 0xFF
+    (bad / "model.safetensors").write_bytes(bytes(data))
+    code, _, err = cli("build-map", session, "--model", bad, "--out", tmp_path / "m.rnrmap")
+    assert code == 2 and "sha256" in err and len(err.strip().splitlines()) == 1
+    assert not (tmp_path / "m.rnrmap").exists()
+    code, _, err = cli("build-map", session, "--model", tmp_path / "nothing", "--out", tmp_path / "m.rnrmap")
+    assert code == 2 and "no such checkpoint" in err
+
+
+def test_build_map_then_render(checkpoints, session, tmp_path, cli):
+    out = tmp_path / "syn.rnrmap"
+    code, text, err = cli("build-map", session, "--model", checkpoints["rnrmap++"], "--every", "5", "--out", out,
+                          "--rrd", tmp_path / "map.rrd")
+    assert code == 0, err
+    result = json.loads(text)
+    assert result["frames"] == 19 and result["cells_observed"] > 20  # 91 frames, every 5th
+    rnr = RNRMap.load(out)
+    assert rnr.M.shape == (8, 128, 128) and rnr.info["pose_source"] == "ground_truth" and rnr.info["variant"] == "rnrmap++"
+    assert (rnr.occupancy == OCC_OCCUPIED).any() and (rnr.occupancy == OCC_FREE).any()
+    assert (tmp_path / "map.rrd").stat().st_size > 0
+    img = tmp_path / "view.png"
+    pose = ["5.0", "4.0", "0.5", "-0.5", "0.5", "-0.5", "0.5"]  # optical z along world +x
+    code, _, err = cli("render", out, "--pose", *pose, "--model", checkpoints["rnrmap++"], "--size", "160x120",
+                       "--intrinsics", "131", "131", "79.5", "59.5", "--out", img)
+    assert code == 0, err
+    assert cv2.imread(str(img)).shape == (120, 160, 3)
+    code, _, err = cli("render", out, "--pose", *pose, "--model", checkpoints["pe"], "--out", img)
+    assert code == 2 and "did not build the map" in err  # a map from another model
+
+
+def test_eval_render_writes_the_table(checkpoints, session, tmp_path, cli):
+    args = [f"--checkpoint={v}={p}" for v, p in checkpoints.items()]
+    code, out, err = cli("eval-render", session, "--out", tmp_path / "eval", "--max-frames", "3", *args)
+    assert code == 0, err
+    metrics = json.loads((tmp_path / "eval" / "metrics.json").read_text())
+    assert list(metrics["variants"]) == ["rnrmap", "weight", "pe", "rnrmap++"]
+    for v in metrics["variants"].values():
+        assert set(v) == {"seen", "full"}
+        for split in v.values():
+            assert set(split) == {"psnr", "ssim", "lpips"} and 0 < split["psnr"] < 60 and 0 < split["ssim"] <= 1
+    assert metrics["frames"] == {"seen": 3, "full": 3}
+    assert "RNR-Map++" in (tmp_path / "eval" / "table.md").read_text()
+    assert (tmp_path / "eval" / "renders.png").exists()
+
+
+def test_data_parallel_replicas_hold_identical_weights(session, tmp_path):
+    env = {**os.environ, "RNRNAV_BACKEND": "gloo", "OMP_NUM_THREADS": "1", "MASTER_ADDR": "127.0.0.1"}
+    torchrun = Path(sys.executable).with_name("torchrun")
+    proc = subprocess.run([str(torchrun), "--nproc_per_node=2", "--master_addr=127.0.0.1", "--master_port=29533",
+                           str(REPO / "tests" / "helpers" / "ddp_train.py"), str(tmp_path / "ddp"), str(session)],
+                          capture_output=True, text=True, env=env, cwd=REPO, timeout=300)
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    meta = json.loads((tmp_path / "ddp" / "checkpoint.json").read_text())["meta"]
+    assert meta["world_size"] == 2
+    a, b = meta["replica_checksums"]
+    assert a == b
+    _, manifest = load_checkpoint(tmp_path / "ddp")
+    assert torch.isfinite(torch.tensor(manifest["meta"]["final_loss"]))

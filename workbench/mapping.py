@@ -1,0 +1,161 @@
+"""`rnrnav build-map`: a session -> RNR-Map++ (M, N) and an occupancy grid, logged to Rerun."""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import torch
+
+from recorders.errors import UserInputError
+from recorders.session.reader import FrameConfig, SessionReader
+from workbench.rnrmap.camera import standardize
+from workbench.rnrmap.checkpoint import load_checkpoint, model_hash, shipped
+from workbench.rnrmap.mapfile import OCC_FREE, OCC_OCCUPIED, RNRMap
+from workbench.rnrmap.model import RNRMapModel
+from workbench.rnrmap.registration import MapFrame, normalized
+
+OCC_RESOLUTION_M = 0.05
+OBSTACLE_BAND_M = (0.1, 1.2)  # heights that block the Jackal; below is floor
+
+
+@dataclass(frozen=True)
+class BuildMapConfig:
+    session: Path
+    out: Path
+    model: Path | None = None  # checkpoint directory; None = the shipped rnrmap++
+    every: int = 10
+    pose_source: str = "auto"
+    rrd: Path | None = None
+    overwrite: bool = False
+
+
+@dataclass
+class BuildMapResult:
+    path: Path
+    frames: int
+    cells_observed: int
+    wall_s: float
+    ms_per_frame: float
+
+    def to_dict(self) -> dict[str, Any]:
+        return {"path": str(self.path), "frames": self.frames, "cells_observed": self.cells_observed,
+                "wall_s": round(self.wall_s, 3), "ms_per_frame": round(self.ms_per_frame, 2)}
+
+
+def load_model(model: Path | None, variant: str = "rnrmap++") -> tuple[RNRMapModel, dict[str, Any]]:
+    return load_checkpoint(model if model is not None else shipped(variant))
+
+
+def posed_frames(reader: SessionReader, pose_source: str, every: int):
+    """Standardised (rgb, depth, K, T) of every `every`-th frame that has a pose."""
+    for f in reader.frames(FrameConfig(pose_source=pose_source, require_pose=True, every=every)):
+        rgb, depth, K = standardize(f.color, f.depth_m, f.K)
+        yield rgb, depth, K, f.T_world_camera, f
+
+
+def to_tensors(rgb: np.ndarray, depth: np.ndarray, K: np.ndarray, T: np.ndarray) -> tuple[torch.Tensor, ...]:
+    return (torch.from_numpy(np.ascontiguousarray(rgb.transpose(2, 0, 1)))[None].float() / 255.0,
+            torch.from_numpy(depth)[None], torch.from_numpy(K).float()[None], torch.from_numpy(T).float()[None])
+
+
+@torch.no_grad()
+def map_from_frames(model: RNRMapModel, frames: list[tuple], frame: MapFrame) -> tuple[torch.Tensor, torch.Tensor, float]:
+    """Fuse F_reg of each frame into the global map; returns S (D, U, V), N (U, V), seconds spent in F_reg."""
+    g = model.config.grid
+    S = torch.zeros(model.config.latent_dim, g.size_u, g.size_v)
+    N = torch.zeros(g.size_u, g.size_v)
+    spent = 0.0
+    for rgb, depth, K, T in frames:
+        t0 = time.perf_counter()
+        s, n = model.local_maps(*to_tensors(rgb, depth, K, T), frame)
+        spent += time.perf_counter() - t0
+        S += s[0]
+        N += n[0]
+    return S, N, spent
+
+
+def occupancy_from_points(points: np.ndarray, frame: MapFrame, resolution_m: float = OCC_RESOLUTION_M) -> tuple[np.ndarray, tuple[float, float]]:
+    """Occupancy (Y, X) uint8 over the map's area: occupied where points lie in the obstacle band, free
+    where only floor points were seen, unknown elsewhere."""
+    g = frame.grid
+    nx = int(round(g.size_u * g.cell_m / resolution_m))
+    ny = int(round(g.size_v * g.cell_m / resolution_m))
+    occ = np.zeros((ny, nx), np.uint8)
+    if len(points) == 0:
+        return occ, (frame.origin_x, frame.origin_y)
+    ix = np.floor((points[:, 0] - frame.origin_x) / resolution_m).astype(int)
+    iy = np.floor((points[:, 1] - frame.origin_y) / resolution_m).astype(int)
+    ok = (ix >= 0) & (ix < nx) & (iy >= 0) & (iy < ny)
+    z = points[:, 2]
+    floor = ok & (z < OBSTACLE_BAND_M[0])
+    block = ok & (z >= OBSTACLE_BAND_M[0]) & (z <= OBSTACLE_BAND_M[1])
+    occ[iy[floor], ix[floor]] = OCC_FREE
+    occ[iy[block], ix[block]] = OCC_OCCUPIED
+    return occ, (frame.origin_x, frame.origin_y)
+
+
+def _world_points(depth_m: np.ndarray, K: np.ndarray, T: np.ndarray, stride: int = 4) -> np.ndarray:
+    d = depth_m[::stride, ::stride]
+    v, u = np.mgrid[0 : depth_m.shape[0] : stride, 0 : depth_m.shape[1] : stride]
+    ok = d > 0
+    x = (u[ok] - K[0, 2]) / K[0, 0] * d[ok]
+    y = (v[ok] - K[1, 2]) / K[1, 1] * d[ok]
+    pts = np.stack([x, y, d[ok]], axis=1)
+    return pts @ T[:3, :3].T + T[:3, 3]
+
+
+def build_map(config: BuildMapConfig) -> BuildMapResult:
+    out = Path(config.out)
+    if out.exists() and not config.overwrite:
+        raise UserInputError(out, "already exists (pass --force to overwrite it)")
+    if config.every < 1:
+        raise UserInputError(None, "--every must be at least 1")
+    model, manifest = load_model(config.model)
+    t0 = time.perf_counter()
+    with SessionReader(config.session) as reader:
+        source = reader.resolve_pose_source(config.pose_source)
+        if source is None:
+            raise UserInputError(config.session, "has no poses: recover them first (`rnrnav poses`)")
+        frames, points, cams = [], [], []
+        for rgb, depth, K, T, f in posed_frames(reader, source, config.every):
+            frames.append((rgb, depth, K, T))
+            points.append(_world_points(f.depth_m, f.K, f.T_world_camera))
+            cams.append(T[:3, 3])
+    if not frames:
+        raise UserInputError(config.session, f"no RGB-D frames with a {source!r} pose")
+    centre = np.mean(cams, axis=0)
+    frame = MapFrame.centred_on(float(centre[0]), float(centre[1]), model.config.grid)
+    S, N, spent = map_from_frames(model, frames, frame)
+    occ, occ_origin = occupancy_from_points(np.concatenate(points), frame)
+    rnr = RNRMap(normalized(S, N), N, frame, torch.from_numpy(occ), occ_origin, OCC_RESOLUTION_M, {
+        "variant": model.config.variant, "model_sha256": model_hash(manifest), "model_config": model.config.to_json(),
+        "pose_source": source, "session": str(config.session), "frames": len(frames), "every": config.every})
+    rnr.save(out)
+    if config.rrd is not None:
+        from recorders import rerun_bridge
+
+        rec = rerun_bridge.open_recording(config.rrd, f"map {out.name}")
+        rerun_bridge.log_map(rec, pca_rgb(rnr.M, rnr.N), rnr.N.numpy(), occ, frame.grid.cell_m,
+                             (frame.origin_x, frame.origin_y), OCC_RESOLUTION_M)
+        rerun_bridge.log_trajectory(rec, source, np.array(cams))
+        rerun_bridge.close(rec)
+    return BuildMapResult(out, len(frames), int((N > 0).sum()), time.perf_counter() - t0, 1000 * spent / len(frames))
+
+
+def pca_rgb(M: torch.Tensor, N: torch.Tensor) -> np.ndarray:
+    """(U, V, 3) uint8: the first three principal components of the observed cells' codes as colours."""
+    D, U, V = M.shape
+    obs = (N > 0).flatten()
+    img = np.zeros((U * V, 3), np.uint8)
+    if obs.sum() >= 3:
+        X = M.flatten(1).T[obs].double()
+        X = X - X.mean(0)
+        _, _, Vt = torch.linalg.svd(X, full_matrices=False)
+        Y = X @ Vt[:3].T
+        lo, hi = Y.quantile(0.02, dim=0), Y.quantile(0.98, dim=0)
+        img[obs.numpy()] = ((Y - lo) / (hi - lo + 1e-9)).clamp(0, 1).mul(255).byte().numpy()
+    return img.reshape(U, V, 3)

@@ -1,0 +1,1 @@
+"""RNR-Map++: encoder, weighted registration (F_reg), map rotation and the map-conditioned renderer."""

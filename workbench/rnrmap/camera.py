@@ -1,0 +1,63 @@
+"""Input standardisation (fx = fy = 128) and the pixel geometry shared by encoder and renderer."""
+
+from __future__ import annotations
+
+import cv2
+import numpy as np
+import torch
+
+from workbench.rnrmap.config import STANDARD_FOCAL_PX
+
+
+def standard_size(K: np.ndarray, width: int, height: int, focal_px: float = STANDARD_FOCAL_PX) -> tuple[int, int, np.ndarray]:
+    """(width, height, K') of an image resized so that fx = fy = `focal_px` (Kinect 640x480 -> about 156x117)."""
+    sx, sy = focal_px / float(K[0, 0]), focal_px / float(K[1, 1])
+    w, h = max(8, int(round(width * sx))), max(8, int(round(height * sy)))
+    sx, sy = w / width, h / height  # the exact scale of the rounded size
+    K2 = np.array([[K[0, 0] * sx, 0, (K[0, 2] + 0.5) * sx - 0.5], [0, K[1, 1] * sy, (K[1, 2] + 0.5) * sy - 0.5], [0, 0, 1.0]])
+    return w, h, K2
+
+
+def standardize(rgb: np.ndarray, depth_m: np.ndarray, K: np.ndarray,
+                focal_px: float = STANDARD_FOCAL_PX) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Resize colour (area) and depth (nearest: never mixes a foreground and a background depth)."""
+    h0, w0 = depth_m.shape
+    w, h, K2 = standard_size(K, w0, h0, focal_px)
+    rgb_s = cv2.resize(rgb, (w, h), interpolation=cv2.INTER_AREA)
+    depth_s = cv2.resize(depth_m.astype(np.float32), (w, h), interpolation=cv2.INTER_NEAREST)
+    return rgb_s, depth_s, K2
+
+
+def scale_intrinsics(K: torch.Tensor, factor: float) -> torch.Tensor:
+    """K (..., 3, 3) of the same camera on an image `factor` times the size (pixel centres kept)."""
+    K = K.clone()
+    K[..., 0, 0] *= factor
+    K[..., 1, 1] *= factor
+    K[..., 0, 2] = (K[..., 0, 2] + 0.5) * factor - 0.5
+    K[..., 1, 2] = (K[..., 1, 2] + 0.5) * factor - 0.5
+    return K
+
+
+def pixel_rays(K: torch.Tensor, T_world_camera: torch.Tensor, height: int, width: int) -> tuple[torch.Tensor, torch.Tensor]:
+    """Ray origins (B, 3) and world directions (B, H, W, 3) with optical z = 1 (so t is depth)."""
+    dev, dt = K.device, K.dtype
+    v, u = torch.meshgrid(torch.arange(height, device=dev, dtype=dt), torch.arange(width, device=dev, dtype=dt), indexing="ij")
+    x = (u[None] - K[:, 0, 2, None, None]) / K[:, 0, 0, None, None]
+    y = (v[None] - K[:, 1, 2, None, None]) / K[:, 1, 1, None, None]
+    d_cam = torch.stack([x, y, torch.ones_like(x)], dim=-1)  # (B, H, W, 3)
+    R = T_world_camera[:, :3, :3]
+    d_world = torch.einsum("bij,bhwj->bhwi", R, d_cam)
+    return T_world_camera[:, :3, 3], d_world
+
+
+def backproject(depth_m: torch.Tensor, K: torch.Tensor, T_world_camera: torch.Tensor) -> torch.Tensor:
+    """World positions (B, H, W, 3) of every pixel of depth (B, H, W) (invalid pixels land on the camera)."""
+    origin, dirs = pixel_rays(K, T_world_camera, depth_m.shape[1], depth_m.shape[2])
+    return origin[:, None, None, :] + dirs * depth_m[..., None]
+
+
+def positional_encoding(q: torch.Tensor, bands: int) -> torch.Tensor:
+    """gamma(q) of eq. 5: (..., 3) -> (..., 6 * bands) = [sin(2^k q), cos(2^k q)] for k < bands."""
+    freqs = 2.0 ** torch.arange(bands, device=q.device, dtype=q.dtype)
+    x = q[..., None, :] * freqs[:, None]  # (..., L, 3)
+    return torch.cat([torch.sin(x), torch.cos(x)], dim=-1).flatten(-2)

@@ -1,0 +1,212 @@
+"""`rnrnav train autoencoder`: photometric (+ depth) training of encoder and decoder, resumable, optionally
+data-parallel under torchrun (gloo on CPU, NCCL on GPUs).
+
+Cost choices for 2 CPU cores (documented in docs/rnrmap.md): maps from 4 context frames, 2 target crops
+of 64 x 64 standardised pixels rendered from 32 x 32 rays, 16 samples per ray of which 8 lie within
+0.3 m of the observed depth (depth-guided sampling), the rest stratified over [0.1, 6] m.
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+import math
+import os
+import time
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import torch
+import torch.distributed as dist
+import torch.nn.functional as F
+
+from recorders.errors import UserInputError
+from workbench.rnrmap.checkpoint import save_checkpoint
+from workbench.rnrmap.config import ModelConfig
+from workbench.rnrmap.dataset import Scene, WindowConfig, load_scene, sample_example
+from workbench.rnrmap.model import RNRMapModel
+from workbench.rnrmap.registration import MapFrame
+
+STATE_FILE = "train_state.pt"
+
+
+@dataclass(frozen=True)
+class TrainConfig:
+    sessions: tuple[Path, ...]
+    out: Path
+    variant: str = "rnrmap++"
+    steps: int = 1500
+    lr: float = 1e-3
+    depth_weight: float = 0.1
+    every: int = 3  # frame subsampling of the sessions
+    seed: int = 0
+    device: str = "cpu"
+    checkpoint_every: int = 100
+    log_every: int = 25
+    threads: int = 0  # torch intra-op threads; 0 = torch's default
+    window: WindowConfig = field(default_factory=WindowConfig)
+    model_overrides: dict[str, Any] = field(default_factory=dict)
+    rerun: bool = True
+
+
+@dataclass
+class TrainResult:
+    out: Path
+    steps: int
+    final_loss: float
+    wall_s: float
+    resumed_from: int
+
+    def to_dict(self) -> dict[str, Any]:
+        return {"out": str(self.out), "steps": self.steps, "final_loss": self.final_loss, "wall_s": self.wall_s,
+                "resumed_from": self.resumed_from}
+
+
+def _distributed() -> tuple[int, int]:
+    if int(os.environ.get("WORLD_SIZE", "1")) > 1 and not dist.is_initialized():
+        dist.init_process_group("nccl" if torch.cuda.is_available() and os.environ.get("RNRNAV_BACKEND") != "gloo" else "gloo")
+    if dist.is_initialized():
+        return dist.get_rank(), dist.get_world_size()
+    return 0, 1
+
+
+def example_loss(model: torch.nn.Module, batch: dict[str, torch.Tensor], cfg: ModelConfig,
+                 depth_weight: float) -> tuple[torch.Tensor, dict[str, float], dict[str, torch.Tensor]]:
+    """Build the map from the context frames, render the target crops, compare."""
+    centre = batch["ctx_T"][:, :2, 3].mean(dim=0)
+    frame = MapFrame.centred_on(float(centre[0]), float(centre[1]), cfg.grid)
+    h, w = batch["tgt_rgb"].shape[-2:]
+    out = model(batch["ctx_rgb"], batch["ctx_depth"], batch["ctx_K"], batch["ctx_T"], batch["tgt_K"], batch["tgt_T"],
+                h, w, frame, batch["tgt_depth"])
+    rgb_loss = F.l1_loss(out["rgb"], batch["tgt_rgb"])
+    d_obs = batch["tgt_depth"][:, ::2, ::2][:, : out["depth"].shape[1], : out["depth"].shape[2]]
+    valid = d_obs > 0
+    d_loss = (out["depth"] - d_obs).abs()[valid].mean() / cfg.far_m if valid.any() else rgb_loss * 0
+    loss = rgb_loss + depth_weight * d_loss
+    with torch.no_grad():
+        psnr = -10 * math.log10(max(1e-10, F.mse_loss(out["rgb"], batch["tgt_rgb"]).item()))
+    return loss, {"loss": loss.item(), "rgb_l1": rgb_loss.item(), "depth_l1": float(d_loss.detach()), "psnr": psnr}, out
+
+
+def train_autoencoder(config: TrainConfig) -> TrainResult:
+    rank, world = _distributed()
+    if config.threads:
+        torch.set_num_threads(config.threads)
+    device = torch.device(config.device)
+    if device.type == "cuda" and not torch.cuda.is_available():
+        raise UserInputError(None, "--device cuda was asked for but no CUDA device is available")
+    torch.manual_seed(config.seed)
+    rng = np.random.default_rng(config.seed + 1000 * rank)
+    out = Path(config.out)
+    mcfg = ModelConfig.for_variant(config.variant, **config.model_overrides)
+    scenes: list[Scene] = []
+    for path in config.sessions:
+        try:
+            scenes.append(load_scene(path, every=config.every))
+        except ValueError as exc:
+            raise UserInputError(path, str(exc).split(": ", 1)[-1]) from None
+    model = RNRMapModel(mcfg).to(device)
+    opt = torch.optim.Adam(model.parameters(), lr=config.lr)
+    start = 0
+    state_path = out / STATE_FILE
+    if state_path.exists():
+        state = torch.load(state_path, map_location=device, weights_only=False)
+        if state["variant"] != config.variant:
+            raise UserInputError(state_path, f"holds a {state['variant']!r} run; this run trains {config.variant!r}")
+        model.load_state_dict(state["model"])
+        opt.load_state_dict(state["opt"])
+        start = int(state["step"])
+        rng = np.random.default_rng(config.seed + 1000 * rank + start)
+    ddp = torch.nn.parallel.DistributedDataParallel(model) if world > 1 else model
+    sched = lambda s: config.lr * (0.1 + 0.9 * 0.5 * (1 + math.cos(math.pi * min(1.0, s / max(1, config.steps)))))  # noqa: E731
+    log = _TrainLog(out, mcfg, rerun=config.rerun) if rank == 0 else None
+    t0 = time.perf_counter()
+    last = {"loss": float("nan")}
+    for step in range(start, config.steps):
+        for g in opt.param_groups:
+            g["lr"] = sched(step)
+        batch = {k: v.to(device) for k, v in sample_example(scenes, rng, config.window).items()}
+        loss, stats, rendered = example_loss(ddp, batch, mcfg, config.depth_weight)
+        opt.zero_grad(set_to_none=True)
+        loss.backward()
+        opt.step()
+        last = stats
+        if log is not None:
+            log.step(step + 1, stats, sched(step), rendered if (step + 1) % (config.log_every * 4) == 0 else None, batch)
+        if rank == 0 and ((step + 1) % config.checkpoint_every == 0 or step + 1 == config.steps):
+            _save_state(state_path, model, opt, step + 1, config.variant)
+    checksums = _replica_checksums(model, world)
+    if rank == 0:
+        save_checkpoint(model, out, {"steps": config.steps, "variant": config.variant, "final_loss": last["loss"],
+                                     "sessions": [Path(p).name for p in config.sessions], "world_size": world,
+                                     "replica_checksums": checksums,
+                                     "train_config": {k: str(v) for k, v in asdict(config).items() if k != "sessions"}})
+        if log is not None:
+            log.close()
+    if world > 1:
+        dist.barrier()
+    return TrainResult(out, config.steps, float(last["loss"]), time.perf_counter() - t0, start)
+
+
+def _replica_checksums(model: torch.nn.Module, world: int) -> list[str]:
+    """A fingerprint of every replica's weights (all equal when data-parallel training worked)."""
+    flat = torch.cat([p.detach().double().flatten() for p in model.parameters()])
+    idx = torch.arange(1, flat.numel() + 1, dtype=torch.float64)
+    local = torch.stack([flat.sum(), (flat * idx).sum(), (flat * flat).sum()])
+    if world > 1:
+        gathered = [torch.zeros_like(local) for _ in range(world)]
+        dist.all_gather(gathered, local)
+    else:
+        gathered = [local]
+    return [",".join(f"{v:.12e}" for v in g.tolist()) for g in gathered]
+
+
+def _save_state(path: Path, model: torch.nn.Module, opt: torch.optim.Optimizer, step: int, variant: str) -> None:
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_suffix(".partial")
+    torch.save({"model": model.state_dict(), "opt": opt.state_dict(), "step": step, "variant": variant}, tmp)
+    tmp.replace(path)
+
+
+class _TrainLog:
+    """Loss curves to CSV (appending on resume) and to Rerun, with sample renders now and then."""
+
+    def __init__(self, out: Path, cfg: ModelConfig, rerun: bool) -> None:
+        out.mkdir(parents=True, exist_ok=True)
+        path = out / "loss.csv"
+        new = not path.exists()
+        self._file = open(path, "a", newline="")
+        self._csv = csv.writer(self._file)
+        if new:
+            self._csv.writerow(["step", "loss", "rgb_l1", "depth_l1", "psnr", "lr", "wall_s"])
+        self._t0 = time.perf_counter()
+        self._rec = None
+        if rerun:
+            from recorders import rerun_bridge
+
+            self._bridge = rerun_bridge
+            self._rec = rerun_bridge.open_training_log(out / "train.rrd", f"train {cfg.variant}")
+
+    def step(self, step: int, stats: dict[str, float], lr: float, rendered: dict[str, torch.Tensor] | None,
+             batch: dict[str, torch.Tensor]) -> None:
+        self._csv.writerow([step, f"{stats['loss']:.5f}", f"{stats['rgb_l1']:.5f}", f"{stats['depth_l1']:.5f}",
+                            f"{stats['psnr']:.3f}", f"{lr:.6f}", f"{time.perf_counter() - self._t0:.1f}"])
+        if step % 25 == 0:
+            self._file.flush()
+        if self._rec is not None:
+            self._bridge.log_training_step(self._rec, step, stats)
+            if rendered is not None:
+                pred = (rendered["rgb"][0].detach().permute(1, 2, 0).numpy() * 255).astype(np.uint8)
+                gt = (batch["tgt_rgb"][0].permute(1, 2, 0).numpy() * 255).astype(np.uint8)
+                self._bridge.log_training_sample(self._rec, step, gt, pred)
+
+    def close(self) -> None:
+        self._file.close()
+        if self._rec is not None:
+            self._bridge.close(self._rec)
+
+
+def describe_budget(config: TrainConfig) -> str:
+    return json.dumps({"steps": config.steps, "window": asdict(config.window)})
