@@ -121,7 +121,7 @@ def train_autoencoder(config: TrainConfig) -> TrainResult:
         rng = np.random.default_rng(config.seed + 1000 * rank + start)
     ddp = torch.nn.parallel.DistributedDataParallel(model) if world > 1 else model
     sched = lambda s: config.lr * (0.1 + 0.9 * 0.5 * (1 + math.cos(math.pi * min(1.0, s / max(1, config.steps)))))  # noqa: E731
-    log = _TrainLog(out, mcfg, rerun=config.rerun) if rank == 0 else None
+    log = _TrainLog(out, mcfg, rerun=config.rerun, resume_step=start) if rank == 0 else None
     t0 = time.perf_counter()
     last = {"loss": float("nan")}
     for step in range(start, config.steps):
@@ -173,9 +173,13 @@ def _save_state(path: Path, model: torch.nn.Module, opt: torch.optim.Optimizer, 
 class _TrainLog:
     """Loss curves to CSV (appending on resume) and to Rerun, with sample renders now and then."""
 
-    def __init__(self, out: Path, cfg: ModelConfig, rerun: bool) -> None:
+    def __init__(self, out: Path, cfg: ModelConfig, rerun: bool, resume_step: int = 0) -> None:
         out.mkdir(parents=True, exist_ok=True)
         path = out / "loss.csv"
+        if path.exists():  # drop rows logged after the state we resume from (they will be redone)
+            lines = path.read_text().splitlines()
+            kept = [lines[0]] + [ln for ln in lines[1:] if ln.split(",")[0].isdigit() and int(ln.split(",")[0]) <= resume_step]
+            path.write_text("\n".join(kept) + "\n")
         new = not path.exists()
         self._file = open(path, "a", newline="")
         self._csv = csv.writer(self._file)
@@ -187,7 +191,7 @@ class _TrainLog:
             from recorders import rerun_bridge
 
             self._bridge = rerun_bridge
-            self._rec = rerun_bridge.open_training_log(out / "train.rrd", f"train {cfg.variant}")
+            self._rec = rerun_bridge.open_training_log(out / f"train_from_{resume_step}.rrd", f"train {cfg.variant}")
 
     def step(self, step: int, stats: dict[str, float], lr: float, rendered: dict[str, torch.Tensor] | None,
              batch: dict[str, torch.Tensor]) -> None:

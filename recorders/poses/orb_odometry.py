@@ -1,0 +1,213 @@
+"""ORB-style RGB-D odometry: features, depth back-projection, PnP-RANSAC against keyframes, keyframe
+selection, local refinement, relocalisation when lost, and loop closure with a pose graph.
+
+Poses are camera-to-world in the first frame's camera frame, unless a starting pose is given (the
+ground-truth or odometry frame of the session); frames that cannot be tracked get no pose.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import cv2
+import numpy as np
+
+from recorders import geometry
+from recorders.poses import pose_graph
+
+
+@dataclass(frozen=True)
+class OrbConfig:
+    features: int = 1200
+    min_depth_m: float = 0.3
+    max_depth_m: float = 5.0
+    min_inliers: int = 25  # fewer and the frame counts as lost
+    keyframe_inliers: int = 120  # fewer inliers against the keyframe -> make this frame a keyframe
+    keyframe_translation_m: float = 0.08
+    keyframe_rotation_rad: float = np.radians(8)
+    ransac_reprojection_px: float = 3.0
+    local_keyframes: int = 3  # refinement uses the map points of this many recent keyframes
+    loop_min_gap: int = 15  # keyframes between a loop candidate and the current one
+    loop_min_inliers: int = 60
+    loop_candidates: int = 5  # earlier keyframes tried per new keyframe (most similar descriptors first)
+
+
+@dataclass
+class Keyframe:
+    index: int  # frame index
+    T_world_camera: np.ndarray
+    keypoints: np.ndarray  # (N, 2) pixels
+    descriptors: np.ndarray  # (N, 32) uint8
+    points_camera: np.ndarray  # (N, 3) metres, camera frame
+    signature: np.ndarray = field(default=None)  # a global descriptor for loop candidate ranking
+
+    def points_world(self) -> np.ndarray:
+        return self.points_camera @ self.T_world_camera[:3, :3].T + self.T_world_camera[:3, 3]
+
+
+@dataclass
+class TrackResult:
+    poses: dict[int, np.ndarray]  # frame index -> camera-to-world
+    lost: list[int]
+    keyframes: list[int]
+    loops: list[tuple[int, int]]  # (earlier keyframe frame index, current keyframe frame index)
+    relocalised: list[int]
+
+
+class OrbOdometry:
+    """Feed frames in order with `track(index, gray, depth_m, K)`; call `finish()` for the optimised poses."""
+
+    def __init__(self, config: OrbConfig = OrbConfig(), T_world_start: np.ndarray | None = None) -> None:
+        self.c = config
+        self.orb = cv2.ORB_create(nfeatures=config.features, scaleFactor=1.2, nlevels=8, fastThreshold=12)
+        self.matcher = cv2.BFMatcher(cv2.NORM_HAMMING, crossCheck=True)
+        self.T0 = np.eye(4) if T_world_start is None else T_world_start
+        self.keyframes: list[Keyframe] = []
+        self.rel_to_kf: dict[int, tuple[int, np.ndarray]] = {}  # frame -> (keyframe slot, T_kf_frame)
+        self.edges: list[tuple[int, int, np.ndarray, float]] = []
+        self.lost: list[int] = []
+        self.loops: list[tuple[int, int]] = []
+        self.relocalised: list[int] = []
+        self._last_pose: np.ndarray | None = None
+        self._velocity = np.eye(4)
+
+    # --- features -----------------------------------------------------------------------------
+
+    def _features(self, gray: np.ndarray, depth: np.ndarray, K: np.ndarray):
+        kps, desc = self.orb.detectAndCompute(gray, None)
+        if desc is None or len(kps) == 0:
+            return np.zeros((0, 2)), np.zeros((0, 32), np.uint8), np.zeros((0, 3))
+        uv = np.array([k.pt for k in kps], dtype=np.float64)
+        iu = np.clip(np.round(uv[:, 0]).astype(int), 0, depth.shape[1] - 1)
+        iv = np.clip(np.round(uv[:, 1]).astype(int), 0, depth.shape[0] - 1)
+        z = depth[iv, iu].astype(np.float64)
+        pts = np.stack([(uv[:, 0] - K[0, 2]) / K[0, 0] * z, (uv[:, 1] - K[1, 2]) / K[1, 1] * z, z], axis=1)
+        return uv, desc, pts
+
+    def _valid(self, pts: np.ndarray) -> np.ndarray:
+        return (pts[:, 2] > self.c.min_depth_m) & (pts[:, 2] < self.c.max_depth_m)
+
+    # --- pose estimation ----------------------------------------------------------------------
+
+    def _pnp(self, world_pts: np.ndarray, desc_map: np.ndarray, uv: np.ndarray, desc: np.ndarray, K: np.ndarray,
+             guess: np.ndarray | None) -> tuple[np.ndarray | None, int]:
+        """Camera-to-world of the current frame from 3-D map points matched to its keypoints."""
+        if len(desc_map) < 8 or len(desc) < 8:
+            return None, 0
+        matches = self.matcher.match(desc_map, desc)
+        if len(matches) < self.c.min_inliers:
+            return None, len(matches)
+        obj = np.array([world_pts[m.queryIdx] for m in matches], dtype=np.float64)
+        img = np.array([uv[m.trainIdx] for m in matches], dtype=np.float64)
+        use_guess = guess is not None
+        rvec = tvec = None
+        if use_guess:
+            T_cw = geometry.invert(guess)
+            rvec, _ = cv2.Rodrigues(T_cw[:3, :3])
+            tvec = T_cw[:3, 3].reshape(3, 1)
+        ok, rvec, tvec, inliers = cv2.solvePnPRansac(obj, img, K, None, rvec, tvec, useExtrinsicGuess=use_guess,
+                                                     iterationsCount=150, reprojectionError=self.c.ransac_reprojection_px,
+                                                     confidence=0.999, flags=cv2.SOLVEPNP_ITERATIVE)
+        if not ok or inliers is None or len(inliers) < self.c.min_inliers:
+            return None, 0 if inliers is None else len(inliers)
+        inl = inliers[:, 0]
+        rvec, tvec = cv2.solvePnPRefineLM(obj[inl], img[inl], K, None, rvec, tvec)
+        R, _ = cv2.Rodrigues(rvec)
+        T_cw = np.eye(4)
+        T_cw[:3, :3], T_cw[:3, 3] = R, tvec[:, 0]
+        return geometry.invert(T_cw), len(inl)
+
+    def _local_map(self) -> tuple[np.ndarray, np.ndarray]:
+        kfs = self.keyframes[-self.c.local_keyframes :]
+        pts = [kf.points_world() for kf in kfs]
+        desc = [kf.descriptors for kf in kfs]
+        return np.concatenate(pts), np.concatenate(desc)
+
+    # --- public -------------------------------------------------------------------------------
+
+    def track(self, index: int, gray: np.ndarray, depth_m: np.ndarray, K: np.ndarray) -> np.ndarray | None:
+        uv, desc, pts = self._features(gray, depth_m, K)
+        keep = self._valid(pts)
+        uv3, desc3, pts3 = uv[keep], desc[keep], pts[keep]
+        if not self.keyframes:
+            if len(pts3) < self.c.min_inliers:
+                self.lost.append(index)
+                return None
+            self._add_keyframe(index, self.T0, uv3, desc3, pts3)
+            self._last_pose = self.T0
+            return self.T0
+        guess = self._last_pose @ self._velocity if self._last_pose is not None else None
+        world, dmap = self._local_map()
+        pose, inliers = self._pnp(world, dmap, uv, desc, K, guess)
+        if pose is None:
+            pose, inliers = self._relocalise(uv, desc, K)
+            if pose is None:
+                self.lost.append(index)
+                self._last_pose, self._velocity = None, np.eye(4)
+                return None
+            self.relocalised.append(index)
+        if self._last_pose is not None:
+            self._velocity = geometry.invert(self._last_pose) @ pose
+        self._last_pose = pose
+        kf = self.keyframes[-1]
+        rel = geometry.invert(kf.T_world_camera) @ pose
+        moved = np.linalg.norm(rel[:3, 3]) > self.c.keyframe_translation_m
+        turned = np.arccos(np.clip((np.trace(rel[:3, :3]) - 1) / 2, -1, 1)) > self.c.keyframe_rotation_rad
+        if (inliers < self.c.keyframe_inliers or moved or turned) and len(pts3) >= self.c.min_inliers:
+            self._add_keyframe(index, pose, uv3, desc3, pts3)
+        else:
+            self.rel_to_kf[index] = (len(self.keyframes) - 1, rel)
+        return pose
+
+    def _relocalise(self, uv: np.ndarray, desc: np.ndarray, K: np.ndarray) -> tuple[np.ndarray | None, int]:
+        """Try every earlier keyframe, newest first, until one gives enough PnP inliers."""
+        for kf in reversed(self.keyframes[:-self.c.local_keyframes] or self.keyframes):
+            pose, n = self._pnp(kf.points_world(), kf.descriptors, uv, desc, K, None)
+            if pose is not None:
+                return pose, n
+        return None, 0
+
+    def _add_keyframe(self, index: int, pose: np.ndarray, uv: np.ndarray, desc: np.ndarray, pts: np.ndarray) -> None:
+        sig = np.unpackbits(desc, axis=1).mean(axis=0)
+        kf = Keyframe(index, pose, uv, desc, pts, sig)
+        slot = len(self.keyframes)
+        if slot > 0:
+            prev = self.keyframes[-1]
+            self.edges.append((slot - 1, slot, geometry.invert(prev.T_world_camera) @ pose, 1.0))
+        self.keyframes.append(kf)
+        self.rel_to_kf[index] = (slot, np.eye(4))
+        self._detect_loop(slot)
+
+    def _detect_loop(self, slot: int) -> None:
+        if slot < self.c.loop_min_gap:
+            return
+        cur = self.keyframes[slot]
+        older = self.keyframes[: slot - self.c.loop_min_gap]
+        order = np.argsort([np.abs(kf.signature - cur.signature).sum() for kf in older])[: self.c.loop_candidates]
+        for k in order:
+            cand = older[int(k)]
+            matches = self.matcher.match(cand.descriptors, cur.descriptors)
+            if len(matches) < self.c.loop_min_inliers:
+                continue
+            obj = np.array([cand.points_camera[m.queryIdx] for m in matches])
+            img = np.array([cur.keypoints[m.trainIdx] for m in matches])
+            ok, rvec, tvec, inl = cv2.solvePnPRansac(obj, img, self._K, None, iterationsCount=200,
+                                                     reprojectionError=self.c.ransac_reprojection_px)
+            if ok and inl is not None and len(inl) >= self.c.loop_min_inliers:
+                R, _ = cv2.Rodrigues(rvec)
+                T_cur_cand = np.eye(4)
+                T_cur_cand[:3, :3], T_cur_cand[:3, 3] = R, tvec[:, 0]
+                self.edges.append((int(k), slot, geometry.invert(T_cur_cand), 2.0))
+                self.loops.append((cand.index, cur.index))
+                return
+
+    def set_intrinsics(self, K: np.ndarray) -> None:
+        self._K = K
+
+    def finish(self, optimise: bool = True) -> TrackResult:
+        kf_poses = [kf.T_world_camera for kf in self.keyframes]
+        if optimise and self.loops:
+            kf_poses = pose_graph.optimize(kf_poses, self.edges)
+        poses = {f: kf_poses[slot] @ rel for f, (slot, rel) in self.rel_to_kf.items()}
+        return TrackResult(dict(sorted(poses.items())), sorted(self.lost), [kf.index for kf in self.keyframes],
+                           self.loops, self.relocalised)

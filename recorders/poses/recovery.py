@@ -1,0 +1,131 @@
+"""`rnrnav poses SESSION --method orb|colmap --out POSED.mcap`: recover camera poses of a session.
+
+The world frame: with a robot (a /tf_static mount and wheel odometry) the start pose is the camera's
+pose on the robot at the odometry origin, so z is up and the floor is at z = 0; handheld data starts
+at the identity (the first camera frame). Wheel odometry, when present, is the motion prior of the
+tracker: the predicted pose for PnP is the last pose moved by the odometry increment (camera frame);
+it never replaces a visual estimate. Frames that cannot be tracked get no pose and are listed.
+"""
+
+from __future__ import annotations
+
+import json
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import cv2
+import numpy as np
+
+from recorders import geometry
+from recorders.errors import UserInputError
+from recorders.messages import PoseSample
+from recorders.poses.orb_odometry import OrbConfig, OrbOdometry
+from recorders.session.reader import FrameConfig, SessionReader
+from recorders.session.rewrite import copy_with_poses
+
+METHODS = ("orb", "colmap")
+
+
+@dataclass(frozen=True)
+class PoseRecoveryConfig:
+    session: Path
+    out: Path
+    method: str = "orb"
+    tum_out: Path | None = None  # default: OUT with .tum
+    use_odometry: bool = True
+    orb: OrbConfig = field(default_factory=OrbConfig)
+    overwrite: bool = False
+
+
+@dataclass
+class PoseRecoveryResult:
+    out: Path
+    tum: Path
+    method: str
+    frames: int
+    tracked: int
+    lost: list[int]
+    keyframes: int
+    loops: int
+    relocalised: int
+    fps: float
+    extra: dict[str, Any] = field(default_factory=dict)
+
+    def to_dict(self) -> dict[str, Any]:
+        return {"out": str(self.out), "tum": str(self.tum), "method": self.method, "frames": self.frames,
+                "tracked": self.tracked, "tracked_fraction": self.tracked / max(1, self.frames),
+                "lost_frames": self.lost, "keyframes": self.keyframes, "loop_closures": self.loops,
+                "relocalisations": self.relocalised, "fps": round(self.fps, 2), **self.extra}
+
+    def write_metrics(self, path: str | Path) -> None:
+        Path(path).write_text(json.dumps(self.to_dict(), indent=2) + "\n")
+
+
+def write_tum(path: Path, stamps_ns: list[int], poses: list[np.ndarray]) -> Path:
+    lines = ["# timestamp tx ty tz qx qy qz qw (camera-to-world, written by rnrnav poses)"]
+    for t, T in zip(stamps_ns, poses):
+        p, q = geometry.split_pose(T)
+        lines.append(f"{t / 1e9:.6f} " + " ".join(f"{v:.6f}" for v in (*p, *q)))
+    path.write_text("\n".join(lines) + "\n")
+    return path
+
+
+def run_orb(reader: SessionReader, config: PoseRecoveryConfig) -> tuple[list[int], dict[int, np.ndarray], Any, float, int]:
+    """Track every RGB-D frame; returns (frame stamps, poses by frame index, track result, seconds, frames)."""
+    T_base_camera = reader.static_transform()
+    odom_ok = config.use_odometry and reader.odometry() is not None
+    assoc_cfg = FrameConfig(pose_source="none")
+    stamps: list[int] = []
+    tracker: OrbOdometry | None = None
+    last_odom: np.ndarray | None = None
+    spent = 0.0
+    n = 0
+    for f in reader.frames(assoc_cfg):
+        if tracker is None:
+            T0 = np.eye(4)
+            if T_base_camera is not None and not np.allclose(T_base_camera, np.eye(4)):
+                T0 = (f.T_odom_base if (odom_ok and f.T_odom_base is not None) else np.eye(4)) @ T_base_camera
+            tracker = OrbOdometry(config.orb, T0)
+            tracker.set_intrinsics(f.K)
+        t0 = time.perf_counter()
+        if odom_ok and f.T_odom_base is not None and last_odom is not None and T_base_camera is not None:
+            step = geometry.invert(T_base_camera) @ geometry.invert(last_odom) @ f.T_odom_base @ T_base_camera
+            tracker._velocity = step  # the odometry increment is the motion prior
+        gray = cv2.cvtColor(f.color, cv2.COLOR_RGB2GRAY)
+        tracker.track(f.index, gray, f.depth_m, f.K)
+        spent += time.perf_counter() - t0
+        last_odom = f.T_odom_base
+        stamps.append(f.stamp_ns)
+        n += 1
+    if tracker is None:
+        raise UserInputError(config.session, "has no RGB-D frames to track")
+    t0 = time.perf_counter()
+    result = tracker.finish()
+    spent += time.perf_counter() - t0
+    return stamps, result.poses, result, spent, n
+
+
+def recover_poses(config: PoseRecoveryConfig) -> PoseRecoveryResult:
+    if config.method not in METHODS:
+        raise UserInputError(None, f"unknown method {config.method!r}; expected one of {', '.join(METHODS)}")
+    out = Path(config.out)
+    if out.exists() and not config.overwrite:
+        raise UserInputError(out, "already exists (pass --force to overwrite it)")
+    tum = Path(config.tum_out) if config.tum_out else out.with_suffix(".tum")
+    with SessionReader(config.session) as reader:
+        stamps, poses, track, spent, n = run_orb(reader, config)
+        extra: dict[str, Any] = {}
+        if config.method == "colmap":
+            from recorders.poses.colmap_refine import refine_with_colmap
+
+            poses, extra = refine_with_colmap(reader, stamps, poses)
+    samples = [PoseSample(stamps[i], config.method, T) for i, T in poses.items()]
+    stats = {"method": config.method, "tracked": str(len(poses)), "frames": str(n), "lost": str(len(track.lost)),
+             "loops": str(len(track.loops))}
+    copy_with_poses(config.session, out, samples, {f"rnrnav.poses.{config.method}": stats}, config.overwrite)
+    write_tum(tum, [s.stamp_ns for s in samples], [s.T_world_camera for s in samples])
+    lost = sorted(set(range(n)) - set(poses))
+    return PoseRecoveryResult(out, tum, config.method, n, len(poses), lost, len(track.keyframes), len(track.loops),
+                              len(track.relocalised), n / spent if spent > 0 else 0.0, extra)

@@ -1,0 +1,60 @@
+"""Writing a new session from an old one plus new pose sources (the input is never modified in place)."""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+
+from mcap.reader import make_reader
+from mcap.writer import CompressionType, Writer
+
+from recorders.errors import UserInputError
+from recorders.messages import PoseSample
+from recorders.session import codec, topics
+from recorders.session.reader import SessionReader
+from recorders.session.writer import DEFAULT_CHUNK_BYTES, partial_path
+
+
+def copy_with_poses(src: Path, dst: Path, poses: list[PoseSample], metadata: dict[str, dict[str, str]] | None = None,
+                    overwrite: bool = False) -> Path:
+    """Every message and metadata record of `src`, plus `poses` (replacing any earlier topic of their source)."""
+    src, dst = Path(src), Path(dst)
+    if dst.exists() and not overwrite:
+        raise UserInputError(dst, "already exists (pass --force to overwrite it)")
+    if dst.resolve() == src.resolve():
+        raise UserInputError(dst, "the output must be a new file: the input session is never modified")
+    SessionReader(src).close()  # validates the input (version, summary) with a clear error
+    replaced = {topics.pose_topic(s) for s in {p.source for p in poses}}
+    tmp = partial_path(dst)
+    with open(src, "rb") as f_in, open(tmp, "wb") as f_out:
+        reader = make_reader(f_in)
+        w = Writer(f_out, chunk_size=DEFAULT_CHUNK_BYTES, compression=CompressionType.ZSTD)
+        w.start(profile="ros2", library="rnrnav")
+        for rec in reader.iter_metadata():
+            w.add_metadata(rec.name, dict(rec.metadata))
+        for name, data in (metadata or {}).items():
+            w.add_metadata(name, data)
+        schema_ids: dict[int, int] = {}
+        channel_ids: dict[int, int] = {}
+        for schema, channel, message in reader.iter_messages(log_time_order=True):
+            if channel.topic in replaced:
+                continue
+            if channel.id not in channel_ids:
+                if schema.id not in schema_ids:
+                    schema_ids[schema.id] = w.register_schema(schema.name, schema.encoding, schema.data)
+                channel_ids[channel.id] = w.register_channel(channel.topic, channel.message_encoding,
+                                                             schema_ids[schema.id], dict(channel.metadata))
+            w.add_message(channel_ids[channel.id], message.log_time, message.data, message.publish_time, message.sequence)
+        pose_schema = w.register_schema(topics.POSE_TYPE, "ros2msg", codec.schema_text(topics.POSE_TYPE).encode())
+        pose_channels: dict[str, int] = {}
+        for k, p in enumerate(sorted(poses, key=lambda p: p.stamp_ns)):
+            topic = topics.pose_topic(p.source)
+            if topic not in pose_channels:
+                pose_channels[topic] = w.register_channel(topic, "cdr", pose_schema)
+            w.add_message(pose_channels[topic], p.stamp_ns, codec.encode_pose_stamped(p.stamp_ns, p.T_world_camera),
+                          p.stamp_ns, k)
+        w.finish()
+        f_out.flush()
+        os.fsync(f_out.fileno())
+    os.replace(tmp, dst)
+    return dst

@@ -1,0 +1,34 @@
+"""`rnrnav poses SESSION --method orb|colmap --out POSED.mcap`."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser("poses", help="recover camera poses of a session (ORB RGB-D odometry, pycolmap refinement)")
+    p.add_argument("session", type=Path)
+    p.add_argument("--method", choices=("orb", "colmap"), default="orb")
+    p.add_argument("--out", type=Path, required=True, help="the new session with /poses/<method> (input untouched)")
+    p.add_argument("--tum", type=Path, help="TUM trajectory to write (default: OUT with .tum)")
+    p.add_argument("--no-odometry", action="store_true", help="do not use wheel odometry as the motion prior")
+    p.add_argument("--force", action="store_true")
+    p.add_argument("--json", action="store_true")
+    p.set_defaults(run=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    from recorders.poses.recovery import PoseRecoveryConfig, recover_poses
+
+    r = recover_poses(PoseRecoveryConfig(args.session, args.out, args.method, args.tum, not args.no_odometry,
+                                         overwrite=args.force))
+    if args.json:
+        json.dump(r.to_dict(), sys.stdout, indent=2)
+        print()
+    else:
+        print(f"{r.method}: tracked {r.tracked} of {r.frames} frames ({len(r.lost)} lost), {r.keyframes} keyframes, "
+              f"{r.loops} loop closures, {r.fps:.1f} frames/s; wrote {r.out} and {r.tum}")
+    return 0
