@@ -22,6 +22,7 @@ from recorders.errors import UserInputError
 from recorders.session.reader import FrameConfig, SessionReader
 
 MAX_IMAGES = 60
+pycolmap.logging.minloglevel = 2  # COLMAP's progress logging would drown the command's own output
 
 
 def _umeyama_rigid(src: np.ndarray, dst: np.ndarray) -> np.ndarray:

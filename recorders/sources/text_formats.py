@@ -87,9 +87,8 @@ def read_tum_trajectory(path: str | Path) -> Trajectory:
         poses.append(geometry.pose_matrix(values[:3], values[3:]))
     if not stamps:
         raise UserInputError(p, "contains no poses")
+    # A repeated stamp (fr2_desk's ground truth has one) is kept as it is, as evo and the TUM tools do.
     traj = Trajectory.from_lists(stamps, poses)
-    if np.any(np.diff(traj.stamps_ns) == 0):
-        raise UserInputError(p, "has duplicate timestamps")
     return traj
 
 
