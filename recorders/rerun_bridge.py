@@ -153,3 +153,11 @@ def log_map(rec: Any, latent_rgb: np.ndarray, weights: np.ndarray, occupancy: np
     centres = np.stack([origin_xy[0] + (u + 0.5) * cell_m, origin_xy[1] + (v + 0.5) * cell_m, np.zeros(len(u))], axis=1)
     rec.log(f"{MAP}/cells", rr.Boxes3D(centers=centres, half_sizes=[[cell_m / 2, cell_m / 2, 0.01]] * len(u),
                                          colors=latent_rgb[u, v]), static=True)
+
+
+def log_keyframes(rec: Any, name: str, positions: np.ndarray) -> None:
+    """Keyframe camera centres of a pose source, as points beside its trajectory."""
+    rr = _rr()
+    rec.log(f"{TRAJECTORY}/{name}/keyframes", rr.Points3D(np.asarray(positions, dtype=np.float32), radii=0.03,
+                                                          colors=[TRAJECTORY_COLORS.get(name, DEFAULT_TRAJECTORY_COLOR)]),
+            static=True)

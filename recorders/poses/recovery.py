@@ -37,6 +37,7 @@ class PoseRecoveryConfig:
     use_odometry: bool = True
     orb: OrbConfig = field(default_factory=OrbConfig)
     overwrite: bool = False
+    rrd: Path | None = None  # log the recovered trajectory, its keyframes and the ground truth
 
 
 @dataclass
@@ -107,6 +108,19 @@ def run_orb(reader: SessionReader, config: PoseRecoveryConfig) -> tuple[list[int
     return stamps, result.poses, result, spent, n
 
 
+def _log(rrd: Path, method: str, poses: dict[int, np.ndarray], keyframes: list[int], reference: dict) -> None:
+    from recorders import rerun_bridge
+
+    rec = rerun_bridge.open_recording(rrd, f"poses {method}")
+    ordered = [poses[i] for i in sorted(poses)]
+    if ordered:
+        rerun_bridge.log_trajectory(rec, method, np.array([T[:3, 3] for T in ordered]))
+        rerun_bridge.log_keyframes(rec, method, np.array([poses[k][:3, 3] for k in keyframes if k in poses]))
+    for name, traj in reference.items():
+        rerun_bridge.log_trajectory(rec, name, traj.positions)
+    rerun_bridge.close(rec)
+
+
 def recover_poses(config: PoseRecoveryConfig) -> PoseRecoveryResult:
     if config.method not in METHODS:
         raise UserInputError(None, f"unknown method {config.method!r}; expected one of {', '.join(METHODS)}")
@@ -121,6 +135,9 @@ def recover_poses(config: PoseRecoveryConfig) -> PoseRecoveryResult:
             from recorders.poses.colmap_refine import refine_with_colmap
 
             poses, extra = refine_with_colmap(reader, stamps, poses)
+        reference = {s: reader.trajectory(s) for s in reader.pose_sources() if s == "ground_truth"}
+    if config.rrd is not None:
+        _log(config.rrd, config.method, poses, track.keyframes, reference)
     samples = [PoseSample(stamps[i], config.method, T) for i, T in poses.items()]
     stats = {"method": config.method, "tracked": str(len(poses)), "frames": str(n), "lost": str(len(track.lost)),
              "loops": str(len(track.loops))}

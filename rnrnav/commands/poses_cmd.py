@@ -15,6 +15,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--out", type=Path, required=True, help="the new session with /poses/<method> (input untouched)")
     p.add_argument("--tum", type=Path, help="TUM trajectory to write (default: OUT with .tum)")
     p.add_argument("--no-odometry", action="store_true", help="do not use wheel odometry as the motion prior")
+    p.add_argument("--rrd", type=Path, help="log the recovered trajectory, keyframes and ground truth to this .rrd")
     p.add_argument("--force", action="store_true")
     p.add_argument("--json", action="store_true")
     p.set_defaults(run=run)
@@ -24,7 +25,7 @@ def run(args: argparse.Namespace) -> int:
     from recorders.poses.recovery import PoseRecoveryConfig, recover_poses
 
     r = recover_poses(PoseRecoveryConfig(args.session, args.out, args.method, args.tum, not args.no_odometry,
-                                         overwrite=args.force))
+                                         overwrite=args.force, rrd=args.rrd))
     if args.json:
         json.dump(r.to_dict(), sys.stdout, indent=2)
         print()
