@@ -30,6 +30,7 @@ class OrbConfig:
     loop_min_gap: int = 15  # keyframes between a loop candidate and the current one
     loop_min_inliers: int = 60
     loop_candidates: int = 5  # earlier keyframes tried per new keyframe (most similar descriptors first)
+    relocalisation_candidates: int = 8  # keyframes tried when tracking is lost
 
 
 @dataclass
@@ -160,8 +161,14 @@ class OrbOdometry:
         return pose
 
     def _relocalise(self, uv: np.ndarray, desc: np.ndarray, K: np.ndarray) -> tuple[np.ndarray | None, int]:
-        """Try every earlier keyframe, newest first, until one gives enough PnP inliers."""
-        for kf in reversed(self.keyframes[:-self.c.local_keyframes] or self.keyframes):
+        """Try the earlier keyframes whose descriptors look most alike (a bounded number) until one gives
+        enough PnP inliers."""
+        if len(desc) == 0:
+            return None, 0
+        sig = np.unpackbits(desc, axis=1).mean(axis=0)
+        order = np.argsort([np.abs(kf.signature - sig).sum() for kf in self.keyframes])
+        for k in order[: self.c.relocalisation_candidates]:
+            kf = self.keyframes[int(k)]
             pose, n = self._pnp(kf.points_world(), kf.descriptors, uv, desc, K, None)
             if pose is not None:
                 return pose, n

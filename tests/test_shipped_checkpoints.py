@@ -1,0 +1,47 @@
+"""The four shipped checkpoints: present, small, verified, the right variants, and usable end to end."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import pytest
+
+from workbench.rnrmap.checkpoint import load_checkpoint, shipped
+from workbench.rnrmap.config import VARIANTS
+
+REPO = Path(__file__).resolve().parents[1]
+SAMPLE = REPO / "samples" / "tum_fr3_teddy_36"
+
+
+@pytest.mark.parametrize("variant", VARIANTS)
+def test_shipped_checkpoint_loads_and_is_small(variant):
+    d = shipped(variant)
+    assert (d / "model.safetensors").stat().st_size < 10 * 1024 * 1024
+    model, manifest = load_checkpoint(d, expect_variant=variant)
+    assert model.config.weighted == (variant in ("weight", "rnrmap++"))
+    assert model.config.positional_encoding == (variant in ("pe", "rnrmap++"))
+    # trained on apartments and fr1_rpy only: the evaluation data never
+    sessions = manifest["meta"]["sessions"]
+    assert sessions and not any(s.startswith(("lab", "corridor", "teddy", "s.")) for s in sessions)
+
+
+@pytest.fixture(scope="module")
+def sample_session(tmp_path_factory) -> Path:
+    from rnrnav.cli import main
+
+    out = tmp_path_factory.mktemp("shipped") / "sample.mcap"
+    assert main(["import", "tum", str(SAMPLE), "--out", str(out)]) == 0
+    return out
+
+
+def test_build_map_and_eval_render_with_the_shipped_models(sample_session, tmp_path, cli):
+    code, text, err = cli("build-map", sample_session, "--every", "3", "--out", tmp_path / "s.rnrmap")
+    assert code == 0, err
+    assert json.loads(text)["frames"] == 12
+    code, _, err = cli("eval-render", sample_session, "--out", tmp_path / "eval", "--max-frames", "3")
+    assert code == 0, err
+    metrics = json.loads((tmp_path / "eval" / "metrics.json").read_text())
+    for variant in VARIANTS:
+        full = metrics["variants"][variant]["full"]
+        assert 8.0 < full["psnr"] < 40.0 and 0.0 < full["ssim"] < 1.0
