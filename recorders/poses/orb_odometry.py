@@ -31,6 +31,8 @@ class OrbConfig:
     loop_min_inliers: int = 60
     loop_candidates: int = 5  # earlier keyframes tried per new keyframe (most similar descriptors first)
     relocalisation_candidates: int = 8  # keyframes tried when tracking is lost
+    guided_radius_px: float = 20.0  # guided matching: search this far around a map point's predicted pixel
+    max_hamming: int = 64  # descriptor distance above which a match is not believed
 
 
 @dataclass
@@ -62,6 +64,7 @@ class OrbOdometry:
         self.c = config
         self.orb = cv2.ORB_create(nfeatures=config.features, scaleFactor=1.2, nlevels=8, fastThreshold=12)
         self.matcher = cv2.BFMatcher(cv2.NORM_HAMMING, crossCheck=True)
+        self.guided_matcher = cv2.BFMatcher(cv2.NORM_HAMMING, crossCheck=False)
         self.T0 = np.eye(4) if T_world_start is None else T_world_start
         self.keyframes: list[Keyframe] = []
         self.rel_to_kf: dict[int, tuple[int, np.ndarray]] = {}  # frame -> (keyframe slot, T_kf_frame)
@@ -90,12 +93,34 @@ class OrbOdometry:
 
     # --- pose estimation ----------------------------------------------------------------------
 
+    def _matches(self, world_pts: np.ndarray, desc_map: np.ndarray, uv: np.ndarray, desc: np.ndarray, K: np.ndarray,
+                 guess: np.ndarray | None) -> list:
+        """Descriptor matches map -> frame. With a predicted pose, only keypoints near where each map point
+        should appear are candidates (guided matching): repetitive textures such as floor tiles otherwise
+        match the wrong copy. Without one, mutual nearest neighbours over the whole image."""
+        if guess is not None:
+            T_cw = geometry.invert(guess)
+            pc = world_pts @ T_cw[:3, :3].T + T_cw[:3, 3]
+            front = pc[:, 2] > 0.1
+            proj = np.full((len(pc), 2), -1e6)
+            proj[front] = (pc[front, :2] / pc[front, 2:3]) * np.array([K[0, 0], K[1, 1]]) + np.array([K[0, 2], K[1, 2]])
+            d2 = ((proj[:, None, :] - uv[None, :, :]) ** 2).sum(-1)
+            mask = (d2 < self.c.guided_radius_px ** 2).astype(np.uint8)
+            raw = self.guided_matcher.match(desc_map, desc, mask)
+            best: dict[int, cv2.DMatch] = {}
+            for m in raw:
+                if m.distance <= self.c.max_hamming and (m.trainIdx not in best or m.distance < best[m.trainIdx].distance):
+                    best[m.trainIdx] = m
+            if len(best) >= self.c.min_inliers:
+                return list(best.values())
+        return [m for m in self.matcher.match(desc_map, desc) if m.distance <= self.c.max_hamming]
+
     def _pnp(self, world_pts: np.ndarray, desc_map: np.ndarray, uv: np.ndarray, desc: np.ndarray, K: np.ndarray,
              guess: np.ndarray | None) -> tuple[np.ndarray | None, int]:
         """Camera-to-world of the current frame from 3-D map points matched to its keypoints."""
         if len(desc_map) < 8 or len(desc) < 8:
             return None, 0
-        matches = self.matcher.match(desc_map, desc)
+        matches = self._matches(world_pts, desc_map, uv, desc, K, guess)
         if len(matches) < self.c.min_inliers:
             return None, len(matches)
         obj = np.array([world_pts[m.queryIdx] for m in matches], dtype=np.float64)
