@@ -102,10 +102,16 @@ class OrbOdometry:
             T_cw = geometry.invert(guess)
             pc = world_pts @ T_cw[:3, :3].T + T_cw[:3, 3]
             front = pc[:, 2] > 0.1
-            proj = np.full((len(pc), 2), -1e6)
+            proj = np.full((len(pc), 2), -1e6, dtype=np.float32)
             proj[front] = (pc[front, :2] / pc[front, 2:3]) * np.array([K[0, 0], K[1, 1]]) + np.array([K[0, 2], K[1, 2]])
-            d2 = ((proj[:, None, :] - uv[None, :, :]) ** 2).sum(-1)
-            mask = (d2 < self.c.guided_radius_px ** 2).astype(np.uint8)
+            r = self.c.guided_radius_px
+            w, h = 2 * K[0, 2] + 1, 2 * K[1, 2] + 1
+            seen = (proj[:, 0] > -r) & (proj[:, 0] < w + r) & (proj[:, 1] > -r) & (proj[:, 1] < h + r)
+            mask = np.zeros((len(pc), len(uv)), np.uint8)
+            if seen.any():  # distances only for the map points that project near the image
+                a, b = proj[seen], uv.astype(np.float32)
+                d2 = (a * a).sum(1)[:, None] + (b * b).sum(1)[None, :] - 2.0 * (a @ b.T)  # one matrix product
+                mask[seen] = d2 < r * r
             raw = self.guided_matcher.match(desc_map, desc, mask)
             best: dict[int, cv2.DMatch] = {}
             for m in raw:
