@@ -22,7 +22,6 @@ from recorders.errors import UserInputError
 from recorders.session.reader import FrameConfig, SessionReader
 
 MAX_IMAGES = 60
-pycolmap.logging.minloglevel = 2  # COLMAP's progress logging would drown the command's own output
 
 
 def _umeyama_rigid(src: np.ndarray, dst: np.ndarray) -> np.ndarray:
@@ -39,6 +38,10 @@ def _umeyama_rigid(src: np.ndarray, dst: np.ndarray) -> np.ndarray:
 def refine_with_colmap(reader: SessionReader, stamps: list[int], poses: dict[int, np.ndarray]) -> tuple[dict[int, np.ndarray], dict[str, Any]]:
     if len(poses) < 3:
         raise UserInputError(reader.path, "ORB tracked fewer than 3 frames: nothing for pycolmap to refine")
+    # COLMAP's progress logging would drown the command's own output: errors only.
+    pycolmap.logging.minloglevel = 2
+    pycolmap.logging.stderrthreshold = 2
+    pycolmap.logging.verbose_level = 0
     tracked = sorted(poses)
     step = max(1, int(np.ceil(len(tracked) / MAX_IMAGES)))
     chosen = set(tracked[::step])
@@ -76,6 +79,7 @@ def refine_with_colmap(reader: SessionReader, stamps: list[int], poses: dict[int
         before = rec.compute_mean_reprojection_error()
         ba = pycolmap.BundleAdjustmentOptions()
         ba.refine_focal_length = ba.refine_principal_point = ba.refine_extra_params = False
+        ba.print_summary = False
         pycolmap.bundle_adjustment(rec, ba)
         after = rec.compute_mean_reprojection_error()
         refined: dict[int, np.ndarray] = {}

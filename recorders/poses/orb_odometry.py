@@ -235,9 +235,22 @@ class OrbOdometry:
                 R, _ = cv2.Rodrigues(rvec)
                 T_cur_cand = np.eye(4)
                 T_cur_cand[:3, :3], T_cur_cand[:3, 3] = R, tvec[:, 0]
-                self.edges.append((int(k), slot, geometry.invert(T_cur_cand), 2.0))
+                measured = geometry.invert(T_cur_cand)  # the current keyframe seen from the candidate
+                tracked = geometry.invert(cand.T_world_camera) @ cur.T_world_camera
+                if not self._plausible_loop(measured, tracked, int(k), slot):
+                    continue  # a look-alike place (a monotonous corridor, repeated tiles), not a revisit
+                self.edges.append((int(k), slot, measured, 2.0))
                 self.loops.append((cand.index, cur.index))
                 return
+
+    def _plausible_loop(self, measured: np.ndarray, tracked: np.ndarray, a: int, b: int) -> bool:
+        """A loop may correct the drift accumulated since the candidate, not more: its disagreement with
+        tracking must stay within 0.2 m + 10 % of the path between the two keyframes (and 20 degrees)."""
+        path = sum(np.linalg.norm(self.keyframes[i + 1].T_world_camera[:3, 3] - self.keyframes[i].T_world_camera[:3, 3])
+                   for i in range(a, b))
+        diff = geometry.invert(tracked) @ measured
+        angle = np.arccos(np.clip((np.trace(diff[:3, :3]) - 1) / 2, -1, 1))
+        return bool(np.linalg.norm(diff[:3, 3]) < 0.2 + 0.1 * path and angle < np.radians(20))
 
     def set_intrinsics(self, K: np.ndarray) -> None:
         self._K = K
