@@ -9,7 +9,7 @@ from mcap.reader import make_reader
 from mcap.writer import CompressionType, Writer
 
 from recorders.errors import UserInputError
-from recorders.messages import PoseSample
+from recorders.messages import OdometrySample, PoseSample
 from recorders.session import codec, topics
 from recorders.session.reader import SessionReader
 from recorders.session.writer import DEFAULT_CHUNK_BYTES, partial_path
@@ -18,13 +18,29 @@ from recorders.session.writer import DEFAULT_CHUNK_BYTES, partial_path
 def copy_with_poses(src: Path, dst: Path, poses: list[PoseSample], metadata: dict[str, dict[str, str]] | None = None,
                     overwrite: bool = False) -> Path:
     """Every message and metadata record of `src`, plus `poses` (replacing any earlier topic of their source)."""
+    extra = [(topics.pose_topic(p.source), topics.POSE_TYPE, p.stamp_ns, codec.encode_pose_stamped(p.stamp_ns, p.T_world_camera))
+             for p in poses]
+    return copy_with(src, dst, extra, metadata, overwrite)
+
+
+def copy_with_odometry(src: Path, dst: Path, odometry: list[OdometrySample], metadata: dict[str, dict[str, str]] | None = None,
+                       overwrite: bool = False) -> Path:
+    """Every message of `src` with its /odom replaced by `odometry`."""
+    extra = [(topics.ODOM, topics.TYPES[topics.ODOM], o.stamp_ns,
+              codec.encode_odometry(o.stamp_ns, o.T_odom_base, o.linear_velocity, o.angular_velocity)) for o in odometry]
+    return copy_with(src, dst, extra, metadata, overwrite)
+
+
+def copy_with(src: Path, dst: Path, extra: list[tuple[str, str, int, bytes]], metadata: dict[str, dict[str, str]] | None,
+              overwrite: bool) -> Path:
+    """Copy `src` to `dst` adding (topic, type, stamp_ns, CDR) messages; the topics in `extra` replace the old ones."""
     src, dst = Path(src), Path(dst)
     if dst.exists() and not overwrite:
         raise UserInputError(dst, "already exists (pass --force to overwrite it)")
     if dst.resolve() == src.resolve():
         raise UserInputError(dst, "the output must be a new file: the input session is never modified")
     SessionReader(src).close()  # validates the input (version, summary) with a clear error
-    replaced = {topics.pose_topic(s) for s in {p.source for p in poses}}
+    replaced = {topic for topic, _, _, _ in extra}
     tmp = partial_path(dst)
     with open(src, "rb") as f_in, open(tmp, "wb") as f_out:
         reader = make_reader(f_in)
@@ -45,14 +61,14 @@ def copy_with_poses(src: Path, dst: Path, poses: list[PoseSample], metadata: dic
                 channel_ids[channel.id] = w.register_channel(channel.topic, channel.message_encoding,
                                                              schema_ids[schema.id], dict(channel.metadata))
             w.add_message(channel_ids[channel.id], message.log_time, message.data, message.publish_time, message.sequence)
-        pose_schema = w.register_schema(topics.POSE_TYPE, "ros2msg", codec.schema_text(topics.POSE_TYPE).encode())
-        pose_channels: dict[str, int] = {}
-        for k, p in enumerate(sorted(poses, key=lambda p: p.stamp_ns)):
-            topic = topics.pose_topic(p.source)
-            if topic not in pose_channels:
-                pose_channels[topic] = w.register_channel(topic, "cdr", pose_schema)
-            w.add_message(pose_channels[topic], p.stamp_ns, codec.encode_pose_stamped(p.stamp_ns, p.T_world_camera),
-                          p.stamp_ns, k)
+        new_schemas: dict[str, int] = {}
+        new_channels: dict[str, int] = {}
+        for k, (topic, typename, stamp, data) in enumerate(sorted(extra, key=lambda e: e[2])):
+            if topic not in new_channels:
+                if typename not in new_schemas:
+                    new_schemas[typename] = w.register_schema(typename, "ros2msg", codec.schema_text(typename).encode())
+                new_channels[topic] = w.register_channel(topic, "cdr", new_schemas[typename])
+            w.add_message(new_channels[topic], stamp, data, stamp, k)
         w.finish()
         f_out.flush()
         os.fsync(f_out.fileno())
