@@ -10,6 +10,7 @@ import pytest
 from recorders.geometry import invert, is_finite_pose, yaw_of
 from recorders.sim.jackal import FORWARD_M, TURN_RAD, Action, Jackal, JackalConfig, OdometryNoise
 from recorders.sim.scene import Material, SceneBuilder, World
+from tests.helpers.sim_worlds import box_room
 
 
 def _material() -> Material:
@@ -19,11 +20,7 @@ def _material() -> Material:
 @pytest.fixture(scope="module")
 def room() -> World:
     """6 x 4 m room, x in [-1, 5], y in [-2, 2], a 0.8 m box in the middle at (2, 0)."""
-    b = SceneBuilder("room")
-    m = b.add_material(_material())
-    b.add_room((-1, -2), (5, 2), 2.5, m, m, m)
-    b.add_box((1.6, -0.4, 0.0), (2.4, 0.4, 0.8), m)
-    return b.build()
+    return box_room("room")[0].build()
 
 
 @pytest.fixture(scope="module")

@@ -10,21 +10,15 @@ import pytest
 from recorders.sim import routes
 from recorders.sim.jackal import Jackal, wrap_angle
 from recorders.sim.scene import Material, SceneBuilder, World
+from tests.helpers.sim_worlds import box_room
 
 R = 0.25
-
-
-def _material() -> Material:
-    return Material("m", np.full((256, 256, 3), 128, np.uint8))
 
 
 @pytest.fixture(scope="module")
 def room() -> World:
     """6 x 4 m room, x in [-1, 5], y in [-2, 2], a 0.8 m box in the middle at (2, 0), two posters."""
-    b = SceneBuilder("room")
-    m = b.add_material(_material())
-    b.add_room((-1, -2), (5, 2), 2.5, m, m, m)
-    b.add_box((1.6, -0.4, 0.0), (2.4, 0.4, 0.8), m)
+    b, m = box_room("room")
     b.add_landmark("west", (-1.0, 0.0, 1.0), (1, 0, 0))
     b.add_landmark("north", (4.0, 2.0, 1.0), (0, -1, 0))
     return b.build()
@@ -33,10 +27,7 @@ def room() -> World:
 @pytest.fixture(scope="module")
 def pen() -> World:
     """The same room with a closed pen of thin walls in the south-east corner."""
-    b = SceneBuilder("pen")
-    m = b.add_material(_material())
-    b.add_room((-1, -2), (5, 2), 2.5, m, m, m)
-    b.add_box((1.6, -0.4, 0.0), (2.4, 0.4, 0.8), m)
+    b, m = box_room("pen")
     corners = [(3.0, -1.8), (4.6, -1.8), (4.6, -0.2), (3.0, -0.2)]
     for p, q in zip(corners, corners[1:] + corners[:1]):
         b.add_wall(p, q, 1.0, 0.1, m)
