@@ -39,4 +39,5 @@ def test_demo_runs_from_the_shipped_sample(tmp_path):
     assert proc.returncode == 0, proc.stderr
     assert (tmp_path / "demo_output" / "teddy_sample.mcap").exists()
     assert (tmp_path / "demo_output" / "teddy_sample.rrd").exists()
+    assert (tmp_path / "demo_output" / "teddy_sample.rnrmap").exists()
     assert "36 RGB-D frames with ground truth" in proc.stdout
