@@ -74,6 +74,10 @@ class OrbOdometry:
         self.relocalised: list[int] = []
         self._last_pose: np.ndarray | None = None
         self._velocity = np.eye(4)
+        # With wheel odometry as the motion prior, a lost tracker keeps dead-reckoning a *prediction*
+        # (never an output pose) to search around and to reject look-alike relocalisations.
+        self.trust_prior = False
+        self._lost_m = 0.0
 
     # --- features -----------------------------------------------------------------------------
 
@@ -172,12 +176,18 @@ class OrbOdometry:
         world, dmap = self._local_map()
         pose, inliers = self._pnp(world, dmap, uv, desc, K, guess)
         if pose is None:
-            pose, inliers = self._relocalise(uv, desc, K)
+            prior = guess if self.trust_prior else None
+            pose, inliers = self._relocalise(uv, desc, K, prior)
             if pose is None:
                 self.lost.append(index)
-                self._last_pose, self._velocity = None, np.eye(4)
+                if prior is not None:
+                    self._lost_m += float(np.linalg.norm(self._velocity[:3, 3]))
+                    self._last_pose = prior
+                else:
+                    self._last_pose, self._velocity = None, np.eye(4)
                 return None
             self.relocalised.append(index)
+        self._lost_m = 0.0
         if self._last_pose is not None:
             self._velocity = geometry.invert(self._last_pose) @ pose
         self._last_pose = pose
@@ -191,18 +201,26 @@ class OrbOdometry:
             self.rel_to_kf[index] = (len(self.keyframes) - 1, rel)
         return pose
 
-    def _relocalise(self, uv: np.ndarray, desc: np.ndarray, K: np.ndarray) -> tuple[np.ndarray | None, int]:
+    def _relocalise(self, uv: np.ndarray, desc: np.ndarray, K: np.ndarray,
+                    prior: np.ndarray | None = None) -> tuple[np.ndarray | None, int]:
         """Try the earlier keyframes whose descriptors look most alike (a bounded number) until one gives
-        enough PnP inliers."""
+        enough PnP inliers; with a dead-reckoned prior, a result far from it is a look-alike place."""
         if len(desc) == 0:
             return None, 0
         sig = np.unpackbits(desc, axis=1).mean(axis=0)
         order = np.argsort([np.abs(kf.signature - sig).sum() for kf in self.keyframes])
+        gate_m = 0.5 + 0.2 * self._lost_m
         for k in order[: self.c.relocalisation_candidates]:
             kf = self.keyframes[int(k)]
             pose, n = self._pnp(kf.points_world(), kf.descriptors, uv, desc, K, None)
-            if pose is not None:
-                return pose, n
+            if pose is None:
+                continue
+            if prior is not None:
+                diff = geometry.invert(prior) @ pose
+                angle = np.arccos(np.clip((np.trace(diff[:3, :3]) - 1) / 2, -1, 1))
+                if np.linalg.norm(diff[:3, 3]) > gate_m or angle > np.radians(30):
+                    continue
+            return pose, n
         return None, 0
 
     def _add_keyframe(self, index: int, pose: np.ndarray, uv: np.ndarray, desc: np.ndarray, pts: np.ndarray) -> None:
