@@ -270,6 +270,11 @@ class OrbOdometry:
         angle = np.arccos(np.clip((np.trace(diff[:3, :3]) - 1) / 2, -1, 1))
         return bool(np.linalg.norm(diff[:3, 3]) < 0.2 + 0.1 * path and angle < np.radians(20))
 
+    def set_motion_prior(self, step: np.ndarray) -> None:
+        """The predicted camera motion (4, 4) from the last frame to the next (e.g. from wheel odometry);
+        without it a constant-velocity model is used."""
+        self._velocity = step
+
     def set_intrinsics(self, K: np.ndarray) -> None:
         self._K = K
 

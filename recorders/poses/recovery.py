@@ -94,7 +94,7 @@ def run_orb(reader: SessionReader, config: PoseRecoveryConfig) -> tuple[list[int
         t0 = time.perf_counter()
         if odom_ok and f.T_odom_base is not None and last_odom is not None and T_base_camera is not None:
             step = geometry.invert(T_base_camera) @ geometry.invert(last_odom) @ f.T_odom_base @ T_base_camera
-            tracker._velocity = step  # the odometry increment is the motion prior
+            tracker.set_motion_prior(step)  # the odometry increment, in the camera frame
         gray = cv2.cvtColor(f.color, cv2.COLOR_RGB2GRAY)
         tracker.track(f.index, gray, f.depth_m, f.K)
         spent += time.perf_counter() - t0
