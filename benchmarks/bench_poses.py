@@ -44,7 +44,6 @@ def main(argv: list[str] | None = None) -> int:
         with SessionReader(session) as reader:
             frames = [f for _, f in zip(range(args.frames), reader.frames(FrameConfig(pose_source="none")))]
     tracker = OrbOdometry()
-    tracker.set_intrinsics(frames[0].K)
     grays = [cv2.cvtColor(f.color, cv2.COLOR_RGB2GRAY) for f in frames]
     t0 = time.perf_counter()
     for f, g in zip(frames, grays):

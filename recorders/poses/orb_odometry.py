@@ -162,6 +162,7 @@ class OrbOdometry:
     # --- public -------------------------------------------------------------------------------
 
     def track(self, index: int, gray: np.ndarray, depth_m: np.ndarray, K: np.ndarray) -> np.ndarray | None:
+        self._K = K  # loop detection solves PnP against the current keyframe with these intrinsics
         uv, desc, pts = self._features(gray, depth_m, K)
         keep = self._valid(pts)
         uv3, desc3, pts3 = uv[keep], desc[keep], pts[keep]
@@ -274,9 +275,6 @@ class OrbOdometry:
         """The predicted camera motion (4, 4) from the last frame to the next (e.g. from wheel odometry);
         without it a constant-velocity model is used."""
         self._velocity = step
-
-    def set_intrinsics(self, K: np.ndarray) -> None:
-        self._K = K
 
     def finish(self, optimise: bool = True) -> TrackResult:
         kf_poses = [kf.T_world_camera for kf in self.keyframes]

@@ -89,7 +89,6 @@ def run_orb(reader: SessionReader, config: PoseRecoveryConfig) -> tuple[list[int
             if T_base_camera is not None and not np.allclose(T_base_camera, np.eye(4)):
                 T0 = (f.T_odom_base if (odom_ok and f.T_odom_base is not None) else np.eye(4)) @ T_base_camera
             tracker = OrbOdometry(config.orb, T0)
-            tracker.set_intrinsics(f.K)
             tracker.trust_prior = bool(odom_ok and T_base_camera is not None)
         t0 = time.perf_counter()
         if odom_ok and f.T_odom_base is not None and last_odom is not None and T_base_camera is not None:

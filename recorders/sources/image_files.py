@@ -9,7 +9,9 @@ import numpy as np
 
 from recorders.errors import UserInputError, require_file
 from recorders.messages import ColorSample, DepthSample
-from recorders.session import codec  # noqa: F401 - silences OpenCV's own stderr logging
+
+# OpenCV would print its own "[ERROR] can't read header" below Python; we report bad files in one line.
+cv2.utils.logging.setLogLevel(cv2.utils.logging.LOG_LEVEL_SILENT)
 
 _FORMATS = {b"\x89PNG": "png", b"\xff\xd8\xff": "jpeg"}
 

@@ -11,7 +11,6 @@ import json
 from pathlib import Path
 from typing import Any
 
-import torch
 from safetensors.torch import load_file, save_file
 
 from recorders.errors import UserInputError
@@ -98,5 +97,3 @@ def load_checkpoint(directory: str | Path, expect_variant: str | None = None) ->
 def model_hash(manifest: dict[str, Any]) -> str:
     return str(manifest.get("sha256", ""))
 
-
-__all__ = ["load_checkpoint", "save_checkpoint", "shipped", "sha256_of", "read_manifest", "torch"]

@@ -9,7 +9,6 @@ of 64 x 64 standardised pixels rendered from 32 x 32 rays, 16 samples per ray of
 from __future__ import annotations
 
 import csv
-import json
 import math
 import os
 import time
@@ -211,6 +210,3 @@ class _TrainLog:
         if self._rec is not None:
             self._bridge.close(self._rec)
 
-
-def describe_budget(config: TrainConfig) -> str:
-    return json.dumps({"steps": config.steps, "window": asdict(config.window)})
