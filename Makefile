@@ -3,6 +3,7 @@ PYTHON ?= python3.11
 VENV := .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
+SYSTEM := $(VENV)/.system-packages
 
 .PHONY: demo test bench clean
 
@@ -12,10 +13,14 @@ $(STAMP): pyproject.toml
 	$(BIN)/python -m pip install --quiet -e '.[dev]'
 	@touch $(STAMP)
 
+$(SYSTEM): scripts/install-system-packages.sh | $(STAMP)
+	bash scripts/install-system-packages.sh
+	@touch $(SYSTEM)
+
 demo: $(STAMP)
 	$(BIN)/python -m rnrnav.demo
 
-test: $(STAMP)
+test: $(STAMP) $(SYSTEM)
 	$(BIN)/python -m pytest -q
 
 bench: $(STAMP)

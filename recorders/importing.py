@@ -11,7 +11,7 @@ from recorders.errors import UserInputError
 from recorders.recorder import RecorderConfig, RecordingResult, record
 from recorders.sources.base import Source
 
-IMPORT_KINDS = ("tum", "7scenes", "scannet", "bag")
+IMPORT_KINDS = ("tum", "7scenes", "scannet", "bag", "fakenect")
 
 
 @dataclass(frozen=True)
@@ -59,6 +59,14 @@ def _make_source(config: ImportConfig) -> Source:
         from recorders.sources.rosbag import BagSource
 
         return BagSource(Path(config.path), **config.bag_options)
+    if config.kind == "fakenect":
+        from recorders.kinect.calibration import KinectCalibration
+        from recorders.sources.kinect import FakenectDumpSource, KinectConfig
+
+        calibration = KinectCalibration()
+        if config.intrinsics is not None:
+            calibration = calibration.with_color_intrinsics(*config.intrinsics)
+        return FakenectDumpSource(Path(config.path), KinectConfig(depth_mode="disparity", calibration=calibration))
     raise ValueError(f"unknown import kind {config.kind!r}; expected one of {IMPORT_KINDS}")
 
 

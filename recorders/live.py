@@ -20,6 +20,11 @@ class LiveRecordConfig:
     overwrite: bool = False
     progress: bool = True
 
+    def check_output(self) -> None:
+        """Refuse an existing output before any device is opened."""
+        if Path(self.out).exists() and not self.overwrite:
+            raise UserInputError(self.out, "already exists (pass --force to overwrite it)")
+
 
 class ProgressLine:
     """One self-overwriting status line: frames, rate, drops, file size (at most 4 updates a second)."""
@@ -47,8 +52,7 @@ class ProgressLine:
 def record_live(source: Source, config: LiveRecordConfig) -> RecordingResult:
     """Record until the source ends or SIGINT/SIGTERM; a crash leaves a salvageable `.partial`."""
     out = Path(config.out)
-    if out.exists() and not config.overwrite:
-        raise UserInputError(out, "already exists (pass --force to overwrite it)")
+    config.check_output()
     progress = ProgressLine() if config.progress and sys.stderr.isatty() else None
     try:
         return record(source.samples(), out, source.info(),

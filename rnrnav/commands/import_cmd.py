@@ -1,4 +1,4 @@
-"""`rnrnav import {tum,7scenes,scannet,bag} PATH --out S.mcap`."""
+"""`rnrnav import {tum,7scenes,scannet,bag,fakenect} PATH --out S.mcap`."""
 
 from __future__ import annotations
 
@@ -19,6 +19,7 @@ def register(sub: argparse._SubParsersAction) -> None:
         "7scenes": "7-Scenes sequence folder (frame-XXXXXX.color.png/.depth.png/.pose.txt)",
         "scannet": "ScanNet SensReader export (color/, depth/, pose/, intrinsic/)",
         "bag": "ROS 1 .bag, ROS 2 bag folder or MCAP (topics auto-detected)",
+        "fakenect": "Kinect v1 dump made with libfreenect's fakenect-record (every frame, depth registered here)",
     }
     for kind, text in helps.items():
         k = kinds.add_parser(kind, help=text, description=text)

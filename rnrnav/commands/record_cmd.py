@@ -1,4 +1,4 @@
-"""`rnrnav record synthetic --out S.mcap [--seconds N]` (live sources; `kinect` comes with the Kinect driver)."""
+"""`rnrnav record kinect|synthetic --out S.mcap [--seconds N]`: live sources through the recorder core."""
 
 from __future__ import annotations
 
@@ -16,20 +16,63 @@ def _resolution(text: str) -> tuple[int, int]:
     return w, h
 
 
+def _floats(count: int, what: str):
+    def parse(text: str) -> tuple[float, ...]:
+        try:
+            values = tuple(float(v) for v in text.split(","))
+        except ValueError:
+            values = ()
+        if len(values) != count:
+            raise argparse.ArgumentTypeError(f"{what} must be {count} comma-separated numbers, got {text!r}")
+        return values
+    return parse
+
+
+def _add_common(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--out", type=Path, required=True)
+    p.add_argument("--color-format", choices=("jpeg", "png"), default="jpeg")
+    p.add_argument("--force", action="store_true", help="overwrite --out")
+    p.add_argument("--json", action="store_true", help="print the result as JSON")
+    p.add_argument("--quiet", action="store_true", help="no progress line")
+
+
 def register(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("record", help="record a live source to a session (Ctrl-C stops cleanly)",
                        description="Record a live source through the recorder core (background writer, drops counted).")
     kinds = p.add_subparsers(dest="kind", required=True, metavar="SOURCE")
+    k = kinds.add_parser("kinect", help="a Kinect v1 through libfreenect (or a fakenect dump with --replay)",
+                         description="Record colour and registered depth from a Kinect v1. Ctrl-C stops cleanly; "
+                                     "after a crash, `rnrnav recover S.mcap.partial`. See docs/recording-on-the-jackal.md.")
+    _add_common(k)
+    k.add_argument("--seconds", type=float, default=0.0, help="duration; 0 (default) records until Ctrl-C")
+    k.add_argument("--resolution", type=_resolution, default=(640, 480), help="640x480 (default), 320x240 or 160x120")
+    k.add_argument("--index", type=int, default=0, help="which Kinect, when several are plugged in")
+    k.add_argument("--depth-mode", choices=("registered", "disparity"), default=None,
+                   help="registered: libfreenect registers depth with the unit's own tables (default on hardware); "
+                        "disparity: raw disparity converted and registered with the factory model (always for --replay)")
+    k.add_argument("--replay", type=Path, metavar="DUMP", help="replay a fakenect-record dump instead of the device")
+    k.add_argument("--intrinsics", type=_floats(4, "--intrinsics"), metavar="FX,FY,CX,CY",
+                   help="your calibrated colour intrinsics at 640x480 (default: Kinect v1 factory 525,525,319.5,239.5)")
+    k.add_argument("--mount", type=_floats(4, "--mount"), metavar="X,Y,Z,PITCH_DEG",
+                   help="camera on base_link: metres ahead, left, up, and degrees pitched down (default 0.1,0,0.5,0)")
+    k.set_defaults(run=run_kinect)
     s = kinds.add_parser("synthetic", help="a synthetic RGB-D camera on a robot driving a circle (no hardware)")
-    s.add_argument("--out", type=Path, required=True)
+    _add_common(s)
     s.add_argument("--seconds", type=float, default=10.0, help="duration; 0 records until Ctrl-C")
     s.add_argument("--resolution", type=_resolution, default=(640, 480), help="WIDTHxHEIGHT (default 640x480)")
     s.add_argument("--rate", type=float, default=30.0, help="frame rate (Hz)")
-    s.add_argument("--color-format", choices=("jpeg", "png"), default="jpeg")
-    s.add_argument("--force", action="store_true")
-    s.add_argument("--json", action="store_true")
-    s.add_argument("--quiet", action="store_true", help="no progress line")
     s.set_defaults(run=run)
+
+
+def _report(args: argparse.Namespace, result, extra: dict | None = None) -> None:
+    if args.json:
+        json.dump({**result.to_dict(), **(extra or {})}, sys.stdout, indent=2)
+        print()
+    else:
+        how = f" (stopped by {result.stopped_by})" if result.stopped_by else ""
+        missed = f", {extra['driver_missed_frames']} missed by the driver" if extra else ""
+        print(f"wrote {result.path}{how}: {result.counts.get('/camera/color/image_raw/compressed', 0)} frames, "
+              f"{result.dropped_frames} dropped{missed}, {result.bytes_written / 1e6:.1f} MB")
 
 
 def run(args: argparse.Namespace) -> int:
@@ -40,11 +83,33 @@ def run(args: argparse.Namespace) -> int:
     source = SyntheticSource(width=w, height=h, rate_hz=args.rate, seconds=args.seconds)
     result = record_live(source, LiveRecordConfig(args.out, args.color_format, overwrite=args.force,
                                                   progress=not args.quiet))
-    if args.json:
-        json.dump(result.to_dict(), sys.stdout, indent=2)
-        print()
-    else:
-        how = f" (stopped by {result.stopped_by})" if result.stopped_by else ""
-        print(f"wrote {result.path}{how}: {result.counts.get('/camera/color/image_raw/compressed', 0)} frames, "
-              f"{result.dropped_frames} dropped, {result.bytes_written / 1e6:.1f} MB")
+    _report(args, result)
+    return 0
+
+
+def run_kinect(args: argparse.Namespace) -> int:
+    import math
+
+    from recorders.kinect.calibration import KinectCalibration
+    from recorders.live import LiveRecordConfig, record_live
+    from recorders.sources.kinect import DEFAULT_MOUNT, KinectConfig, KinectSource
+
+    calibration = KinectCalibration()
+    if args.intrinsics:
+        calibration = calibration.with_color_intrinsics(*args.intrinsics)
+    mount = DEFAULT_MOUNT if args.mount is None else (*args.mount[:3], math.radians(args.mount[3]))
+    depth_mode = args.depth_mode or ("disparity" if args.replay is not None else "registered")
+    config = KinectConfig(index=args.index, resolution=args.resolution, depth_mode=depth_mode, seconds=args.seconds,
+                          replay=args.replay, calibration=calibration, mount=mount)
+    live = LiveRecordConfig(args.out, args.color_format, overwrite=args.force, progress=not args.quiet)
+    live.check_output()
+    source = KinectSource(config).open()
+    try:
+        result = record_live(source, live)
+    finally:
+        source.close()
+    extra = {"driver_missed_frames": source.driver_missed}
+    if args.replay is not None:
+        extra["replay_tail_skipped_frames"] = source.replay_tail_skipped
+    _report(args, result, extra)
     return 0

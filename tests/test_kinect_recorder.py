@@ -1,0 +1,233 @@
+"""`rnrnav record kinect`: the Kinect v1 recorder, exercised through libfreenect's own fakenect replay.
+
+The dump is made from real TUM fr3_teddy frames (colour as is, depth taken back to raw IR
+disparity), replayed by fakenect through our ctypes binding of libfreenect_sync, and the frames
+in the session are compared with the originals.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from recorders.errors import UserInputError
+from recorders.kinect import usb
+from recorders.kinect.calibration import (
+    KinectCalibration,
+    disparity_to_m,
+    m_to_disparity,
+    register_disparity,
+    unregister_depth,
+)
+from recorders.kinect.device_clock import DeviceClock
+from recorders.kinect.fakenect_dump import read_index, write_dump
+from recorders.kinect.freenect_sync import find_fakenect_library
+from recorders.session import topics
+from recorders.session.reader import SessionReader
+from recorders.sources.kinect import downscale_depth, mount_transform
+from tests.conftest import shared
+from tests.helpers.fakenect_teddy import write_teddy_dump
+
+REPO = Path(__file__).resolve().parents[1]
+
+
+def needs_fakenect() -> None:
+    if find_fakenect_library() is None:
+        if os.environ.get("CI") == "true":
+            pytest.fail("libfreenect0.5 (fakenect) must be installed under CI: .ci/run installs it")
+        pytest.skip("libfreenect0.5 is not installed")
+
+
+def rnrnav(*args: object, env: dict | None = None, timeout: float = 120) -> subprocess.CompletedProcess:
+    """One rnrnav process per recording: libfreenect binds one backend per process."""
+    return subprocess.run([sys.executable, "-m", "rnrnav.cli", *map(str, args)], cwd=REPO, capture_output=True,
+                          text=True, timeout=timeout, env={**os.environ, **(env or {})})
+
+
+@pytest.fixture(scope="module")
+def teddy_dump(tmp_path_factory):
+    tum = shared("tum_fr3_teddy_200")
+    return write_teddy_dump(tum, tmp_path_factory.mktemp("fakenect") / "dump", n=45)
+
+
+def depth_agreement(got_mm: np.ndarray, want_mm: np.ndarray) -> tuple[float, float]:
+    """(fraction of the original's readings that came back, median relative error where both read)."""
+    both = (got_mm > 0) & (want_mm > 0)
+    covered = both.sum() / max(1, (want_mm > 0).sum())
+    rel = np.abs(got_mm[both].astype(float) - want_mm[both]) / want_mm[both]
+    return float(covered), float(np.median(rel))
+
+
+def check_against_originals(session: Path, colors, depths, min_frames: int) -> dict:
+    originals_c = dict(colors)
+    originals_d = dict(depths)
+    with SessionReader(session) as reader:
+        assert reader.info.source_kind == "kinect" and reader.info.camera_model == "kinect_v1"
+        infos = reader.camera_infos()
+        assert np.allclose(infos[0].K, KinectCalibration().K_color) and (infos[0].width, infos[0].height) == (640, 480)
+        mount = reader.static_transform()
+        assert mount is not None and np.allclose(mount[:3, 3], [0.1, 0.0, 0.5])
+        frames = list(reader.frames())
+    coverage, errors = [], []
+    for f in frames:
+        assert f.stamp_ns in originals_c, "a colour frame with a stamp the dump does not have"
+        assert np.array_equal(f.color, originals_c[f.stamp_ns]), "colour changed on the way"
+        assert f.depth_stamp_ns in originals_d
+        cov, err = depth_agreement(np.round(f.depth_m * 1000).astype(np.uint16), originals_d[f.depth_stamp_ns])
+        coverage.append(cov)
+        errors.append(err)
+    assert len(frames) >= min_frames
+    return {"frames": len(frames), "coverage": min(coverage), "median_rel_error": max(errors)}
+
+
+def test_fakenect_replay_records_the_original_frames(teddy_dump, tmp_path):
+    needs_fakenect()
+    dump, colors, depths = teddy_dump
+    out = tmp_path / "kinect.mcap"
+    run = rnrnav("record", "kinect", "--replay", dump, "--out", out, "--color-format", "png", "--json")
+    assert run.returncode == 0, run.stderr
+    result = json.loads(run.stdout)
+    assert result["complete"] and out.exists() and not Path(str(out) + ".partial").exists()
+    # fakenect replays in real time and stops 0.15 s before its end; a slow loop misses frames
+    stats = check_against_originals(out, colors, depths, min_frames=int(0.6 * len(colors)))
+    assert stats["coverage"] > 0.9 and stats["median_rel_error"] < 0.01, stats
+    print("replay", stats, result["driver_missed_frames"], result["replay_tail_skipped_frames"])
+    assert result["driver_missed_frames"] + result["counts"][topics.COLOR] + result["counts"][topics.DEPTH] \
+        + result["replay_tail_skipped_frames"] == 2 * len(colors)
+
+
+def test_import_fakenect_dump_keeps_every_frame(teddy_dump, tmp_path, cli):
+    dump, colors, depths = teddy_dump
+    out = tmp_path / "imported.mcap"
+    code, text, err = cli("import", "fakenect", dump, "--out", out, "--color-format", "png", "--json")
+    assert code == 0, err
+    counts = json.loads(text)["counts"]
+    assert counts[topics.COLOR] == len(colors) and counts[topics.DEPTH] == len(depths)
+    stats = check_against_originals(out, colors, depths, min_frames=len(colors) - 2)
+    print("import", stats)
+    assert stats["coverage"] > 0.9 and stats["median_rel_error"] < 0.01, stats
+
+
+def test_sigint_finishes_a_kinect_recording_cleanly(tmp_path):
+    needs_fakenect()
+    tum = shared("tum_fr3_teddy_200")
+    dump, _, _ = write_teddy_dump(tum, tmp_path / "dump", n=120)  # 4 s of replay
+    out = tmp_path / "k.mcap"
+    proc = subprocess.Popen([sys.executable, "-m", "rnrnav.cli", "record", "kinect", "--replay", str(dump),
+                             "--out", str(out), "--json"], cwd=REPO, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                            text=True)
+    time.sleep(2.5)
+    proc.send_signal(signal.SIGINT)
+    stdout, stderr = proc.communicate(timeout=60)
+    assert proc.returncode == 0, stderr
+    result = json.loads(stdout)
+    assert result["stopped_by"] == "SIGINT" and result["complete"] and 5 < result["counts"][topics.COLOR] < 120
+    with SessionReader(out) as reader:
+        assert len(reader.stamps(topics.COLOR)) == result["counts"][topics.COLOR]
+
+
+def test_missing_device_library_and_bad_dump_are_one_line_exit_2(tmp_path, teddy_dump):
+    out = tmp_path / "x.mcap"
+    run = rnrnav("record", "kinect", "--out", out)  # no Kinect on this machine
+    assert run.returncode == 2 and "Traceback" not in run.stderr
+    assert len(run.stderr.strip().splitlines()) == 1 and "Kinect" in run.stderr, run.stderr
+    assert run.stdout == "" and not out.exists() and not Path(str(out) + ".partial").exists()
+    run = rnrnav("record", "kinect", "--out", out, env={"RNRNAV_FREENECT_SYNC": str(tmp_path / "libfreenect_sync.so")})
+    assert run.returncode == 2 and "libfreenect is not installed" in run.stderr and "apt install" in run.stderr
+    assert len(run.stderr.strip().splitlines()) == 1
+    run = rnrnav("record", "kinect", "--replay", teddy_dump[0], "--out", out,
+                 env={"RNRNAV_FAKENECT_LIBRARY": str(tmp_path / "none.so")})
+    assert run.returncode == 2 and "fakenect replay library not found" in run.stderr
+    run = rnrnav("record", "kinect", "--replay", tmp_path, "--out", out)
+    assert run.returncode == 2 and "no INDEX.txt" in run.stderr
+    run = rnrnav("record", "kinect", "--resolution", "1280x1024", "--out", out)
+    assert run.returncode == 2 and "640x480" in run.stderr and not out.exists()
+
+
+def test_truncated_dump_frame_is_named(tmp_path):
+    rgb = np.zeros((480, 640, 3), np.uint8)
+    raw = np.full((480, 640), 700, np.uint16)
+    dump = write_dump(tmp_path / "d", [("r", 10**9, 10, rgb), ("d", 10**9 + 10**7, 11, raw)])
+    depth_file = next(dump.glob("d-*.pgm"))
+    depth_file.write_bytes(depth_file.read_bytes()[:-100])
+    with pytest.raises(UserInputError, match="truncated") as info:
+        read_index(dump)
+    assert depth_file.name in str(info.value)
+
+
+def test_usb_check_names_missing_device_and_permission(tmp_path, monkeypatch):
+    sysfs, devfs = tmp_path / "sys", tmp_path / "dev"
+    sysfs.mkdir()
+    with pytest.raises(UserInputError, match="no Kinect v1 on USB"):
+        usb.check_kinect(0, sysfs, devfs)
+    dev = sysfs / "1-1.2"
+    dev.mkdir()
+    for name, value in {"idVendor": "045e", "idProduct": "02ae", "busnum": "1", "devnum": "7"}.items():
+        (dev / name).write_text(value + "\n")
+    node = devfs / "001" / "007"
+    node.parent.mkdir(parents=True)
+    node.write_bytes(b"")
+    assert usb.check_kinect(0, sysfs, devfs).node == node
+    with pytest.raises(UserInputError, match="only 1 found"):
+        usb.check_kinect(1, sysfs, devfs)
+    monkeypatch.setattr(usb.os, "access", lambda path, mode: Path(path) != node)
+    with pytest.raises(UserInputError, match="no permission") as info:
+        usb.check_kinect(0, sysfs, devfs)
+    assert str(node) in str(info.value) and "udev" in str(info.value)
+
+
+def test_disparity_conversion_round_trips_within_one_step():
+    z = np.linspace(0.5, 4.5, 2000)
+    back = disparity_to_m(m_to_disparity(z))
+    step = z ** 2 * abs(-0.0030711016)  # dz per disparity unit
+    assert np.all(np.abs(back - z) <= 0.51 * step)  # half a disparity step (the fit is slightly nonlinear)
+    assert disparity_to_m(np.array([2047, 1200]))[0] == 0 and disparity_to_m(np.array([1200]))[0] == 0
+
+
+def test_registration_shifts_by_the_baseline_parallax():
+    cal = KinectCalibration()
+    depth_mm = np.zeros((480, 640), np.uint16)
+    depth_mm[200:280, 300:340] = 1000  # a 1 m patch in front of a 3 m wall
+    depth_mm[depth_mm == 0] = 3000
+    raw = unregister_depth(depth_mm, cal)
+    back = register_disparity(raw, cal)
+    assert abs(int(back[240, 320]) - 1000) < 10 and abs(int(back[100, 100]) - 3000) < 40
+    # the patch moved in the IR image by the parallax of a 2.5 cm baseline: fx b / z pixels at 1 m vs 3 m
+    ir_depth = disparity_to_m(raw)
+    cols = np.nonzero(np.abs(ir_depth[240] - 1.0) < 0.02)[0]
+    expected_left = cal.ir_cx + (300 - cal.color_cx) / cal.color_fx * cal.ir_fx + cal.ir_fx * 0.025 / 1.0
+    assert abs(cols.min() - expected_left) <= 1.5
+
+
+def test_device_clock_recovers_frame_times_through_latency_and_wrap():
+    rng = np.random.default_rng(0)
+    clock = DeviceClock()
+    tick_hz = 60e6
+    t_true = np.arange(0, 20, 1 / 30.0)  # 20 s of 30 Hz frames
+    ts = ((2**32 - 200_000_000) + (t_true * tick_hz).astype(np.int64)) % 2**32  # wraps after ~3.3 s
+    receipt = t_true + 0.002 + rng.exponential(0.012, len(t_true))  # 2 ms minimum, jittery buffering
+    unwrapped = [clock.observe(int(a), int(r * 1e9)) for a, r in zip(ts, receipt)]
+    assert clock.ready
+    stamps = np.array([clock.stamp_ns(u) for u in unwrapped]) / 1e9
+    err = stamps - (t_true + 0.002)
+    assert np.abs(err).max() < 0.002, np.abs(err).max()  # vs up to 60 ms of receipt jitter
+
+
+def test_downscaled_depth_takes_block_medians_not_zeros():
+    d = np.array([[1000, 1010, 0, 0], [1020, 0, 0, 2000]], np.uint16)
+    assert downscale_depth(d, 2).tolist() == [[1010, 0]]
+
+
+def test_mount_looks_forward_and_pitches_down():
+    T = mount_transform(0.1, 0.0, 0.5, np.radians(10))
+    z_axis = T[:3, 2]
+    assert z_axis[0] > 0.98 and z_axis[2] < -0.17  # optical z forward and down
+    assert np.allclose(T[:3, 0], [0, -1, 0])  # optical x to the robot's right
