@@ -14,8 +14,7 @@ $(STAMP): pyproject.toml
 	@touch $(STAMP)
 
 $(SYSTEM): scripts/install-system-packages.sh | $(STAMP)
-	bash scripts/install-system-packages.sh
-	@touch $(SYSTEM)
+	@bash scripts/install-system-packages.sh && touch $(SYSTEM) || true
 
 demo: $(STAMP)
 	$(BIN)/python -m rnrnav.demo

@@ -20,7 +20,7 @@ REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO))
 
 from recorders.kinect.calibration import KinectCalibration, register_disparity, unregister_depth  # noqa: E402
-from recorders.sources.kinect import KinectConfig, KinectFrames  # noqa: E402
+from recorders.kinect.frames import KinectFrames  # noqa: E402
 from tests.helpers.fakenect_teddy import tum_frames  # noqa: E402
 
 FRAME_BUDGET_MS = 1000.0 / 30.0
@@ -48,7 +48,7 @@ def main(argv: list[str] | None = None) -> int:
     print(f"  register_disparity (raw -> mm in colour): {per_frame_ms(lambda r: register_disparity(r, cal), raws):6.2f} ms")
     for size in ((640, 480), (320, 240), (160, 120)):
         for mode, depth_inputs in (("disparity", raws), ("registered", [d for _, d in depths])):
-            frames = KinectFrames(KinectConfig(resolution=size, depth_mode=mode))
+            frames = KinectFrames(size, mode)
             ms = per_frame_ms(lambda i: (frames.color(0, rgbs[i]), frames.depth(0, depth_inputs[i])), range(len(raws)))
             print(f"  whole frame {size[0]}x{size[1]} depth {mode:10s}: {ms:6.2f} ms ({ms / FRAME_BUDGET_MS:.0%} of budget)")
     return 0

@@ -9,6 +9,7 @@ from typing import Any, Callable
 
 from recorders.errors import UserInputError
 from recorders.recorder import RecorderConfig, RecordingResult, record
+from recorders.session.writer import check_session_target
 from recorders.sources.base import Source
 
 IMPORT_KINDS = ("tum", "7scenes", "scannet", "bag", "fakenect")
@@ -27,6 +28,7 @@ class ImportConfig:
     rate_hz: float = 30.0  # frame rate for data sets without timestamps (7-Scenes, ScanNet)
     overwrite: bool = False
     bag_options: dict[str, Any] = field(default_factory=dict)  # topic overrides for `bag`, see BagSource
+    kinect: Any = None  # KinectConfig (intrinsics, mount, resolution) for `fakenect`; None: defaults
 
 
 @dataclass
@@ -60,21 +62,15 @@ def _make_source(config: ImportConfig) -> Source:
 
         return BagSource(Path(config.path), **config.bag_options)
     if config.kind == "fakenect":
-        from recorders.kinect.calibration import KinectCalibration
         from recorders.sources.kinect import FakenectDumpSource, KinectConfig
 
-        calibration = KinectCalibration()
-        if config.intrinsics is not None:
-            calibration = calibration.with_color_intrinsics(*config.intrinsics)
-        return FakenectDumpSource(Path(config.path), KinectConfig(depth_mode="disparity", calibration=calibration))
+        return FakenectDumpSource(Path(config.path), config.kinect or KinectConfig(depth_mode="disparity"))
     raise ValueError(f"unknown import kind {config.kind!r}; expected one of {IMPORT_KINDS}")
 
 
 def import_dataset(config: ImportConfig, on_progress: Callable[[Any], None] | None = None) -> ImportResult:
     """Convert `config.path` into the session `config.out`; never leaves a half-written file."""
-    out = Path(config.out)
-    if out.exists() and not config.overwrite:
-        raise UserInputError(out, "already exists (pass --force to overwrite it)")
+    out = check_session_target(config.out, config.overwrite)
     if out.suffix != ".mcap":
         raise UserInputError(out, "session files must end in .mcap")
     source = _make_source(config)

@@ -1,4 +1,4 @@
-"""`rnrnav record synthetic`: record a live source through the recorder core, with a progress line."""
+"""`rnrnav record kinect|synthetic`: record a live source through the recorder core, with a progress line."""
 
 from __future__ import annotations
 
@@ -7,8 +7,8 @@ import time
 from dataclasses import dataclass
 from pathlib import Path
 
-from recorders.errors import UserInputError
 from recorders.recorder import Recorder, RecorderConfig, RecordingResult, record
+from recorders.session.writer import check_session_target
 from recorders.sources.base import Source
 
 
@@ -21,9 +21,8 @@ class LiveRecordConfig:
     progress: bool = True
 
     def check_output(self) -> None:
-        """Refuse an existing output before any device is opened."""
-        if Path(self.out).exists() and not self.overwrite:
-            raise UserInputError(self.out, "already exists (pass --force to overwrite it)")
+        """Refuse a bad output before any device is opened."""
+        check_session_target(self.out, self.overwrite)
 
 
 class ProgressLine:

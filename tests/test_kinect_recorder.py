@@ -32,8 +32,10 @@ from recorders.kinect.fakenect_dump import read_index, write_dump
 from recorders.kinect.freenect_sync import find_fakenect_library
 from recorders.session import topics
 from recorders.session.reader import SessionReader
-from recorders.sources.kinect import downscale_depth, mount_transform
+from recorders.kinect.frames import downscale_depth, mount_transform
 from tests.conftest import shared
+from recorders.sources.kinect import STALL_TIMEOUT_S
+from tests.helpers.fake_kinect import FakeKinect
 from tests.helpers.fakenect_teddy import write_teddy_dump
 
 REPO = Path(__file__).resolve().parents[1]
@@ -99,9 +101,17 @@ def test_fakenect_replay_records_the_original_frames(teddy_dump, tmp_path):
     # fakenect replays in real time and stops 0.15 s before its end; a slow loop misses frames
     stats = check_against_originals(out, colors, depths, min_frames=int(0.6 * len(colors)))
     assert stats["coverage"] > 0.9 and stats["median_rel_error"] < 0.01, stats
-    print("replay", stats, result["driver_missed_frames"], result["replay_tail_skipped_frames"])
-    assert result["driver_missed_frames"] + result["counts"][topics.COLOR] + result["counts"][topics.DEPTH] \
-        + result["replay_tail_skipped_frames"] == 2 * len(colors)
+    replay = result["replay"]
+    print("replay", stats, replay)
+    assert_every_frame_accounted(result, 2 * len(colors))
+
+
+def assert_every_frame_accounted(result: dict, in_dump: int) -> None:
+    replay = result["replay"]
+    assert replay["in_dump"] == in_dump
+    assert replay["recorded"] == result["counts"][topics.COLOR] + result["counts"][topics.DEPTH]
+    assert replay["recorded"] + replay["driver_missed"] + replay["tail_not_replayed"] == in_dump
+    assert result["driver_missed_frames"] == replay["driver_missed"]
 
 
 def test_import_fakenect_dump_keeps_every_frame(teddy_dump, tmp_path, cli):
@@ -116,22 +126,46 @@ def test_import_fakenect_dump_keeps_every_frame(teddy_dump, tmp_path, cli):
     assert stats["coverage"] > 0.9 and stats["median_rel_error"] < 0.01, stats
 
 
-def test_sigint_finishes_a_kinect_recording_cleanly(tmp_path):
-    needs_fakenect()
-    tum = shared("tum_fr3_teddy_200")
-    dump, _, _ = write_teddy_dump(tum, tmp_path / "dump", n=120)  # 4 s of replay
-    out = tmp_path / "k.mcap"
-    proc = subprocess.Popen([sys.executable, "-m", "rnrnav.cli", "record", "kinect", "--replay", str(dump),
+@pytest.fixture(scope="module")
+def long_dump(tmp_path_factory):
+    return write_teddy_dump(shared("tum_fr3_teddy_200"), tmp_path_factory.mktemp("fakenect") / "long", n=120)[0]
+
+
+def start_recording(dump: Path, out: Path) -> subprocess.Popen:
+    return subprocess.Popen([sys.executable, "-m", "rnrnav.cli", "record", "kinect", "--replay", str(dump),
                              "--out", str(out), "--json"], cwd=REPO, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
                             text=True)
+
+
+def test_sigint_finishes_a_kinect_recording_cleanly(long_dump, tmp_path):
+    needs_fakenect()
+    out = tmp_path / "k.mcap"
+    proc = start_recording(long_dump, out)  # 4 s of replay
     time.sleep(2.5)
     proc.send_signal(signal.SIGINT)
     stdout, stderr = proc.communicate(timeout=60)
     assert proc.returncode == 0, stderr
     result = json.loads(stdout)
     assert result["stopped_by"] == "SIGINT" and result["complete"] and 5 < result["counts"][topics.COLOR] < 120
+    assert_every_frame_accounted(result, 240)
+    assert result["replay"]["tail_not_replayed"] > 0  # stopped well before the end
     with SessionReader(out) as reader:
         assert len(reader.stamps(topics.COLOR)) == result["counts"][topics.COLOR]
+
+
+def test_sigkill_leaves_a_recoverable_partial(long_dump, tmp_path, cli):
+    needs_fakenect()
+    out = tmp_path / "k.mcap"
+    proc = start_recording(long_dump, out)
+    time.sleep(3.0)
+    proc.kill()
+    proc.communicate(timeout=30)
+    partial = Path(str(out) + ".partial")
+    assert not out.exists() and partial.exists()
+    code, _, err = cli("recover", partial, "--out", tmp_path / "recovered.mcap")
+    assert code == 0, err
+    with SessionReader(tmp_path / "recovered.mcap") as reader:
+        assert reader.info.source_kind == "kinect" and len(reader.stamps(topics.COLOR)) >= 10
 
 
 def test_missing_device_library_and_bad_dump_are_one_line_exit_2(tmp_path, teddy_dump):
@@ -140,16 +174,56 @@ def test_missing_device_library_and_bad_dump_are_one_line_exit_2(tmp_path, teddy
     assert run.returncode == 2 and "Traceback" not in run.stderr
     assert len(run.stderr.strip().splitlines()) == 1 and "Kinect" in run.stderr, run.stderr
     assert run.stdout == "" and not out.exists() and not Path(str(out) + ".partial").exists()
-    run = rnrnav("record", "kinect", "--out", out, env={"RNRNAV_FREENECT_SYNC": str(tmp_path / "libfreenect_sync.so")})
-    assert run.returncode == 2 and "libfreenect is not installed" in run.stderr and "apt install" in run.stderr
-    assert len(run.stderr.strip().splitlines()) == 1
-    run = rnrnav("record", "kinect", "--replay", teddy_dump[0], "--out", out,
-                 env={"RNRNAV_FAKENECT_LIBRARY": str(tmp_path / "none.so")})
-    assert run.returncode == 2 and "fakenect replay library not found" in run.stderr
-    run = rnrnav("record", "kinect", "--replay", tmp_path, "--out", out)
-    assert run.returncode == 2 and "no INDEX.txt" in run.stderr
-    run = rnrnav("record", "kinect", "--resolution", "1280x1024", "--out", out)
-    assert run.returncode == 2 and "640x480" in run.stderr and not out.exists()
+    cases = [
+        ({"RNRNAV_FREENECT_SYNC": str(tmp_path / "libfreenect_sync.so")}, [], "libfreenect is not installed"),
+        ({"RNRNAV_FAKENECT_LIBRARY": str(tmp_path / "none.so")}, ["--replay", teddy_dump[0]],
+         "fakenect replay library not found"),
+        ({}, ["--replay", tmp_path], "no INDEX.txt"),
+        ({}, ["--resolution", "1280x1024"], "640x480"),
+        ({}, ["--seconds", "nan"], "--seconds"),
+        ({}, ["--index", "-1"], "--index"),
+        ({}, ["--intrinsics", "0,0,320,240"], "--intrinsics"),
+        ({}, ["--replay", teddy_dump[0], "--depth-mode", "registered"], "raw disparity only"),
+    ]
+    for env, extra, expected in cases:
+        run = rnrnav("record", "kinect", "--out", out, *extra, env=env)
+        assert run.returncode == 2 and expected in run.stderr, (extra, run.stderr)
+        assert len(run.stderr.strip().splitlines()) == 1 and "Traceback" not in run.stderr, run.stderr
+        assert not out.exists() and not Path(str(out) + ".partial").exists()
+
+
+def test_outputs_that_would_lose_data_are_refused(tmp_path, teddy_dump, cli):
+    (tmp_path / "dir.mcap").mkdir()
+    code, _, err = cli("record", "kinect", "--replay", teddy_dump[0], "--out", tmp_path / "dir.mcap", "--force")
+    assert code == 2 and "is a directory" in err
+    crashed = tmp_path / "lab.mcap.partial"
+    crashed.write_bytes(b"what a crashed recording left")
+    code, _, err = cli("record", "kinect", "--replay", teddy_dump[0], "--out", tmp_path / "lab.mcap", "--force")
+    assert code == 2 and "rnrnav recover" in err and str(crashed) in err
+    code, _, err = cli("import", "fakenect", teddy_dump[0], "--out", tmp_path / "lab.mcap", "--force")
+    assert code == 2 and "unfinished recording" in err
+    assert crashed.read_bytes() == b"what a crashed recording left"
+
+
+def test_replay_of_a_dump_with_a_late_last_frame_does_not_crash(tmp_path):
+    """fakenect frees its buffers at the end of the index: a last frame long after the others must not
+    be waited for (it would be delivered just as the buffers go)."""
+    needs_fakenect()
+    rgb = np.zeros((480, 640, 3), np.uint8)
+    raw = np.full((480, 640), 700, np.uint16)
+    t0, frames = 1_700_000_000 * 10**9, []
+    for i in range(30):
+        t = t0 + i * 33_333_333
+        frames += [("r", t, 1000 + 2 * i, rgb), ("d", t + 1_000_000, 1001 + 2 * i, raw)]
+    frames.append(("r", t0 + 30 * 33_333_333 + 500_000_000, 5000, rgb))
+    dump = write_dump(tmp_path / "gap", frames)
+    for attempt in range(2):
+        out = tmp_path / f"g{attempt}.mcap"
+        run = rnrnav("record", "kinect", "--replay", dump, "--out", out, "--json")
+        assert run.returncode == 0, run.stderr
+        result = json.loads(run.stdout)
+        assert_every_frame_accounted(result, 61)
+        assert result["replay"]["tail_not_replayed"] >= 1
 
 
 def test_truncated_dump_frame_is_named(tmp_path):
@@ -222,12 +296,68 @@ def test_device_clock_recovers_frame_times_through_latency_and_wrap():
 
 
 def test_downscaled_depth_takes_block_medians_not_zeros():
-    d = np.array([[1000, 1010, 0, 0], [1020, 0, 0, 2000]], np.uint16)
-    assert downscale_depth(d, 2).tolist() == [[1010, 0]]
+    d = np.array([[1000, 1010, 0, 0, 900, 0], [1020, 0, 0, 2000, 950, 0]], np.uint16)
+    assert downscale_depth(d, 2).tolist() == [[1010, 0, 0]]  # 3 of 4 read; 1 of 4; exactly half: no reading
 
 
 def test_mount_looks_forward_and_pitches_down():
-    T = mount_transform(0.1, 0.0, 0.5, np.radians(10))
+    T = mount_transform(0.1, 0.02, 0.5, np.radians(10))
     z_axis = T[:3, 2]
     assert z_axis[0] > 0.98 and z_axis[2] < -0.17  # optical z forward and down
     assert np.allclose(T[:3, 0], [0, -1, 0])  # optical x to the robot's right
+    assert T[2, 1] < -0.98  # optical y (image down) points down
+    assert np.allclose(T[:3, 3], [0.1, 0.02, 0.5]) and np.isclose(np.linalg.det(T[:3, :3]), 1.0)
+
+
+# -- the live path, with a stand-in for libfreenect_sync ----------------------------------------
+
+def record_fake(tmp_path: Path, fake, seconds: float = 0.0):
+    from recorders.live import LiveRecordConfig, record_live
+    from recorders.sources.kinect import RECORDER_QUEUE_SAMPLES, KinectConfig, KinectSource
+
+    source = KinectSource(KinectConfig(seconds=seconds), device_factory=lambda: fake).open()
+    result = record_live(source, LiveRecordConfig(tmp_path / "live.mcap", queue_size=RECORDER_QUEUE_SAMPLES,
+                                                  progress=False))
+    source.close()
+    return source, result
+
+
+def test_live_stamps_follow_the_device_clock_and_count_driver_skips(tmp_path):
+    fake = FakeKinect(skip_every=20, jitter_s=0.015)
+    source, result = record_fake(tmp_path, fake, seconds=1.5)
+    assert result.complete and fake.closed
+    with SessionReader(result.path) as reader:
+        color, depth = reader.stamps(topics.COLOR), reader.stamps(topics.DEPTH)
+    # every recorded colour frame is stamped at its capture time (plus the fitted minimum latency of
+    # 2 ms), although each fetch returned 0-15 ms late
+    captured = np.array(sorted(t for _, t in fake.captured["r"]))
+    nearest = captured[np.clip(np.searchsorted(captured, color / 1e9 - 0.002), 1, len(captured) - 1)[:, None]
+                       + np.array([-1, 0])]
+    err_ms = np.min(np.abs(color[:, None] / 1e9 - 0.002 - nearest), axis=1) * 1e3
+    assert np.abs(err_ms).max() < 2.5, err_ms
+    assert result.dropped_frames == 0  # the held-back first second is handed over without drops
+    assert 1.4 < (color[-1] - color[0]) / 1e9 < 1.55 and len(color) >= 40 and len(depth) >= 40
+    assert np.all(np.diff(color) > 0) and np.median(np.diff(depth)) / 1e9 == pytest.approx(1 / 30, rel=0.02)
+    # colour and depth are 11 ms apart in the fake: association pairs them
+    assert np.median(np.abs(depth[: len(color)] - color[: len(depth)])) / 1e6 == pytest.approx(11, abs=1.5)
+    assert source.driver_missed >= fake.skipped - 1 and source.driver_missed > 0
+
+
+def test_a_kinect_that_goes_silent_finishes_the_session(tmp_path, capfd):
+    fake = FakeKinect(stall_after=40)
+    t = time.monotonic()
+    source, result = record_fake(tmp_path, fake)
+    assert time.monotonic() - t < 1.33 + STALL_TIMEOUT_S + 2.0  # not stuck in the blocked call
+    assert result.complete
+    with SessionReader(result.path) as reader:
+        assert len(reader.stamps(topics.COLOR)) >= 35
+    assert "stopped delivering frames" in capfd.readouterr().err
+
+
+def test_timestamps_that_never_advance_are_refused_before_any_file(tmp_path, monkeypatch):
+    import recorders.sources.kinect as kinect_source
+
+    monkeypatch.setattr(kinect_source, "CLOCK_FIT_TIMEOUT_S", 0.8)
+    with pytest.raises(UserInputError, match="do not advance"):
+        record_fake(tmp_path, FakeKinect(constant_ts=True))
+    assert list(tmp_path.iterdir()) == []

@@ -10,6 +10,7 @@ The defaults are the published factory values the ROS openni/freenect drivers sh
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import lru_cache
 
 import numpy as np
 
@@ -83,29 +84,42 @@ def m_to_disparity(depth_m: np.ndarray) -> np.ndarray:
     return raw.astype(np.uint16)
 
 
+@lru_cache(maxsize=8)
+def _ray_grid(fx: float, fy: float, cx: float, cy: float, h: int, w: int) -> tuple[np.ndarray, np.ndarray]:
+    """Per-pixel x/z and y/z of a pinhole camera, flattened (float32): reused every frame."""
+    xs = ((np.arange(w, dtype=np.float32) - np.float32(cx)) / np.float32(fx))
+    ys = ((np.arange(h, dtype=np.float32) - np.float32(cy)) / np.float32(fy))
+    return np.tile(xs, h), np.repeat(ys, w)
+
+
 def reproject_depth(depth_m: np.ndarray, K_src: np.ndarray, K_dst: np.ndarray, dst_centre_in_src: np.ndarray,
                     shape: tuple[int, int], splat: int = 1) -> np.ndarray:
     """Depth seen by camera `src` -> depth seen by camera `dst` (same orientation, centre at
     `dst_centre_in_src`), nearest surface wins. `splat` > 1 writes each point to a splat x splat
     block, which closes the cracks of a magnifying reprojection."""
-    v, u = np.nonzero(depth_m > 0)
-    z = depth_m[v, u].astype(np.float64)
-    x = (u - K_src[0, 2]) / K_src[0, 0] * z - dst_centre_in_src[0]
-    y = (v - K_src[1, 2]) / K_src[1, 1] * z - dst_centre_in_src[1]
-    z = z - dst_centre_in_src[2]
+    flat = depth_m.reshape(-1)
+    idx = np.flatnonzero(flat > 0)
+    xr, yr = _ray_grid(float(K_src[0, 0]), float(K_src[1, 1]), float(K_src[0, 2]), float(K_src[1, 2]), *depth_m.shape)
+    z = flat[idx].astype(np.float32)
+    t = np.asarray(dst_centre_in_src, dtype=np.float32)
+    x = xr[idx] * z - t[0]
+    y = yr[idx] * z - t[1]
+    z -= t[2]
     h, w = shape
     out = np.full(h * w, np.inf, dtype=np.float32)
     ok = z > 1e-6
-    x, y, z = x[ok], y[ok], z[ok]
-    ud = K_dst[0, 0] * x / z + K_dst[0, 2]
-    vd = K_dst[1, 1] * y / z + K_dst[1, 2]
+    if not ok.all():
+        x, y, z = x[ok], y[ok], z[ok]
+    inv_z = 1.0 / z
+    ud = x * inv_z * np.float32(K_dst[0, 0]) + np.float32(K_dst[0, 2])
+    vd = y * inv_z * np.float32(K_dst[1, 1]) + np.float32(K_dst[1, 2])
     offsets = [(0.0, 0.0)] if splat <= 1 else [(dx - (splat - 1) / 2, dy - (splat - 1) / 2)
                                                for dy in range(splat) for dx in range(splat)]
     for dx, dy in offsets:
-        ui = np.round(ud + dx).astype(np.int64)
-        vi = np.round(vd + dy).astype(np.int64)
+        ui = np.rint(ud + np.float32(dx)).astype(np.int32)
+        vi = np.rint(vd + np.float32(dy)).astype(np.int32)
         inside = (ui >= 0) & (ui < w) & (vi >= 0) & (vi < h)
-        np.minimum.at(out, vi[inside] * w + ui[inside], z[inside].astype(np.float32))
+        np.minimum.at(out, vi[inside] * w + ui[inside], z[inside])
     out[~np.isfinite(out)] = 0.0
     return out.reshape(h, w)
 

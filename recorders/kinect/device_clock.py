@@ -1,15 +1,13 @@
 """Host time of a Kinect frame from its device timestamp.
 
-libfreenect_sync hands out the latest frame when asked, so the time a call returns can be up to a
-frame late (the frame waited in the wrapper's buffer while we fetched the other stream). The
-device timestamps are exact but on the camera's clock; this fits host = offset + rate * ts
-(least squares for the rate, lower envelope of the residuals for the offset: the least-delayed
-frames) and maps every frame through it.
+libfreenect_sync hands out the latest frame when asked, so the time a call returns can be late by
+up to a frame (the frame waited in the wrapper's buffer while we fetched the other stream), plus
+USB and scheduling delays. The device timestamps are exact but on the camera's clock; this fits
+host = offset + rate * ts to the least-delayed frames (a least-squares fit, then a refit on the
+quarter of the frames that came soonest after it) and maps every frame through it.
 """
 
 from __future__ import annotations
-
-from collections import deque
 
 import numpy as np
 
@@ -19,17 +17,23 @@ WRAP = 1 << 32
 class DeviceClock:
     """Feed (device_ts, receipt host ns) of every frame of every stream; `stamp_ns(ts)` maps a timestamp."""
 
-    def __init__(self, min_observations: int = 30, min_span_s: float = 0.5, window: int = 256) -> None:
+    def __init__(self, min_observations: int = 60, min_span_s: float = 1.0, refit_every: int = 30,
+                 max_points: int = 100_000, offset_window: int = 256) -> None:
         self.min_observations = min_observations
         self.min_span_ns = int(min_span_s * 1e9)
+        self.refit_every = refit_every
+        self.max_points = max_points
+        self.offset_window = offset_window
         self._last_raw: int | None = None
         self._last_unwrapped = 0
-        self._n = 0
-        self._sx = self._sy = self._sxx = self._sxy = 0.0
-        self._recent: deque[tuple[float, float]] = deque(maxlen=window)
         self._first_host: int | None = None
-        self._x0 = 0.0
-        self._last_host = 0
+        self._x0 = 0
+        self._xs: list[float] = []  # device ticks since the first frame
+        self._ys: list[float] = []  # host ns since the first frame
+        self._stride = 1  # keep every n-th point once max_points is reached
+        self._seen = 0
+        self._fit: tuple[float, float] | None = None  # rate (ns per tick), offset (ns)
+        self._fit_at = 0
 
     def unwrap(self, ts: int) -> int:
         """The 32-bit timestamp on a monotone 64-bit axis (wraps forward or back by less than half a cycle)."""
@@ -45,43 +49,62 @@ class DeviceClock:
 
     def observe(self, ts: int, host_ns: int) -> int:
         """Record one frame's device timestamp and the host time its call returned; returns the unwrapped ts."""
-        x = float(self.unwrap(ts))
+        unwrapped = self.unwrap(ts)
         if self._first_host is None:
-            self._first_host, self._x0 = host_ns, x
-        y = float(host_ns - self._first_host)
-        x -= self._x0
-        self._n += 1
-        self._sx += x
-        self._sy += y
-        self._sxx += x * x
-        self._sxy += x * y
-        self._recent.append((x, y))
-        self._last_host = host_ns
-        return int(x + self._x0)
+            self._first_host, self._x0 = host_ns, unwrapped
+        self._seen += 1
+        if self._seen % self._stride == 0:
+            self._xs.append(float(unwrapped - self._x0))
+            self._ys.append(float(host_ns - self._first_host))
+            if len(self._xs) > self.max_points:  # thin out the history, keep the recent window whole
+                keep = len(self._xs) - self.offset_window
+                self._xs = self._xs[:keep:2] + self._xs[keep:]
+                self._ys = self._ys[:keep:2] + self._ys[keep:]
+                self._stride *= 2
+        return unwrapped
 
-    def _rate(self) -> float | None:
-        var = self._sxx - self._sx * self._sx / self._n if self._n else 0.0
-        if self._n < 2 or var <= 0:
+    @staticmethod
+    def _line(x: np.ndarray, y: np.ndarray) -> tuple[float, float] | None:
+        xm, ym = x.mean(), y.mean()
+        var = float(((x - xm) ** 2).sum())
+        if var <= 0:
             return None
-        rate = (self._sxy - self._sx * self._sy / self._n) / var
-        return rate if rate > 0 else None
+        rate = float(((x - xm) * (y - ym)).sum()) / var
+        return (rate, ym - rate * xm) if rate > 0 else None
+
+    def _current_fit(self) -> tuple[float, float] | None:
+        if self._fit is not None and len(self._xs) - self._fit_at < self.refit_every:
+            return self._fit
+        if len(self._xs) < 2:
+            return None
+        x, y = np.array(self._xs), np.array(self._ys)
+        first = self._line(x, y)
+        if first is None:
+            return None
+        resid = y - (first[1] + first[0] * x)
+        soon = resid <= np.quantile(resid, 0.25)
+        line = self._line(x[soon], y[soon]) if soon.sum() >= 2 else None
+        rate = (line or first)[0]
+        recent = slice(-self.offset_window, None)
+        offset = float(np.min(y[recent] - rate * x[recent]))  # the least-delayed recent frame
+        self._fit, self._fit_at = (rate, offset), len(self._xs)
+        return self._fit
 
     @property
     def ready(self) -> bool:
         """Enough frames over enough time for a trustworthy fit (until then, hold the frames back)."""
-        return (self._n >= self.min_observations and self._first_host is not None
-                and self._last_host - self._first_host >= self.min_span_ns and self._rate() is not None)
+        return (len(self._xs) >= self.min_observations and bool(self._ys)
+                and self._ys[-1] >= self.min_span_ns and self._current_fit() is not None)
 
     @property
     def usable(self) -> bool:
         """False when the device timestamps carry no time (constant or running backwards)."""
-        return self._rate() is not None
+        return self._current_fit() is not None
 
     def stamp_ns(self, unwrapped_ts: int) -> int:
         """Host time (ns) of a frame, from its unwrapped device timestamp."""
-        rate = self._rate()
-        if rate is None or self._first_host is None:
+        fit = self._current_fit()
+        if fit is None or self._first_host is None:
             raise ValueError("the device clock has no usable fit yet")
-        recent = np.array(self._recent)
-        offset = float(np.min(recent[:, 1] - rate * recent[:, 0]))
+        rate, offset = fit
         return self._first_host + int(round(offset + rate * (unwrapped_ts - self._x0)))

@@ -8,6 +8,7 @@ through fakenect gives the device timestamps only, so the index maps them back t
 
 from __future__ import annotations
 
+import bisect
 import re
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -33,29 +34,38 @@ class DumpEntry:
 
 @dataclass
 class DumpIndex:
-    """INDEX.txt in replay order, with per-stream lookups."""
+    """INDEX.txt in replay order, with per-stream lookups that move forward from a position (device
+    timestamps wrap at 2^32, so a value can recur in a long dump)."""
 
     folder: Path
     entries: list[DumpEntry]
-    _position: dict[tuple[str, int], int] = field(default_factory=dict, repr=False)
+    _streams: dict[str, list[int]] = field(default_factory=dict, repr=False)
 
     def __post_init__(self) -> None:
         for i, e in enumerate(self.entries):
-            self._position.setdefault((e.kind, e.device_ts), i)
+            self._streams.setdefault(e.kind, []).append(i)
 
-    def stream(self, kind: str) -> list[DumpEntry]:
-        return [e for e in self.entries if e.kind == kind]
+    def stream(self, kind: str) -> list[int]:
+        """Positions in `entries` of the `kind` frames."""
+        return self._streams.get(kind, [])
 
-    def time_of(self, kind: str, device_ts: int) -> int | None:
-        """Host time (ns) of the `kind` frame with this device timestamp."""
-        i = self._position.get((kind, device_ts))
-        return None if i is None else self.entries[i].time_ns
+    def next_position(self, kind: str, after: int) -> int | None:
+        """Position of the first `kind` frame after position `after` (-1: from the start), or None."""
+        positions = self.stream(kind)
+        k = bisect.bisect_right(positions, after)
+        return positions[k] if k < len(positions) else None
 
-    def has_after(self, kind: str, device_ts: int | None) -> bool:
-        """Is another `kind` frame still to come after the one with this timestamp (None: any)?
-        Asking fakenect for a frame that never comes crashes it, so the replay asks this first."""
-        start = 0 if device_ts is None else self._position.get((kind, device_ts), len(self.entries)) + 1
-        return any(e.kind == kind for e in self.entries[start:])
+    def find(self, kind: str, device_ts: int, after: int) -> int | None:
+        """Position of the first `kind` frame after `after` with this device timestamp, or None."""
+        positions = self.stream(kind)
+        for pos in positions[bisect.bisect_right(positions, after):]:
+            if self.entries[pos].device_ts == device_ts:
+                return pos
+        return None
+
+    def count_up_to(self, kind: str, position: int) -> int:
+        """How many `kind` frames lie at or before `position`."""
+        return bisect.bisect_right(self.stream(kind), position)
 
 
 def _header_length(path: Path, magic: bytes) -> int:

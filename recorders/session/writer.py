@@ -14,6 +14,7 @@ import numpy as np
 from mcap.writer import CompressionType, Writer
 
 from recorders import geometry
+from recorders.errors import UserInputError
 from recorders.messages import (
     CameraSample,
     ColorSample,
@@ -35,6 +36,21 @@ def partial_path(path: str | Path) -> Path:
     return p.with_name(p.name + ".partial")
 
 
+def check_session_target(path: str | Path, overwrite: bool = True) -> Path:
+    """Refuse an output that would lose data or cannot be written: an existing session (unless
+    `overwrite`), a directory, or a crashed recording's `.partial` (never overwritten: recover it)."""
+    p = Path(path)
+    if p.is_dir():
+        raise UserInputError(p, "is a directory; give a session file name ending in .mcap")
+    if p.exists() and not overwrite:
+        raise UserInputError(p, "already exists (pass --force to overwrite it)")
+    partial = partial_path(p)
+    if partial.exists():
+        raise UserInputError(partial, f"holds an unfinished recording; salvage it first (rnrnav recover {partial} "
+                                      "--out NAME.mcap) or move it away")
+    return p
+
+
 class SessionWriter:
     """Create -> write(sample)... -> close(). Not thread-safe: the Recorder owns one per thread."""
 
@@ -48,7 +64,7 @@ class SessionWriter:
     ) -> None:
         if color_format not in COLOR_FORMATS:
             raise ValueError(f"colour format must be one of {COLOR_FORMATS}, got {color_format!r}")
-        self.path = Path(path)
+        self.path = check_session_target(path)
         self.partial = partial_path(self.path)
         self.color_format = color_format
         self.jpeg_quality = jpeg_quality

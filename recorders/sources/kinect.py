@@ -3,46 +3,41 @@ a fakenect dump imported from its files.
 
 Colour and depth are separate streams on the sensor (not hardware-synchronised), so each frame is
 recorded with its own stamp and the session's association pairs them later. Live stamps come from
-the device timestamps through `DeviceClock`; a replay takes the host times fakenect-record wrote.
-Frames the driver's buffer overwrote before we fetched them are counted as `driver_missed`.
+the device timestamps through `DeviceClock`; a replay takes the host times fakenect-record wrote
+(fakenect's own playback runs a few per cent slower than recorded). Frames the driver's
+buffer overwrote before they were fetched are counted as `driver_missed`.
 """
 
 from __future__ import annotations
 
-import itertools
+import math
 import os
 import sys
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Iterator
+from typing import Callable, Iterator
 
-import cv2
 import numpy as np
 
 from recorders.errors import UserInputError
-from recorders.kinect.calibration import HEIGHT, WIDTH, KinectCalibration, register_disparity, scaled_intrinsics
+from recorders.kinect.calibration import HEIGHT, WIDTH, KinectCalibration
 from recorders.kinect.device_clock import DeviceClock
 from recorders.kinect.fakenect_dump import DumpIndex, load_frame, read_index
+from recorders.kinect.fetcher import Fetched, FrameDevice, FrameFetcher
+from recorders.kinect.frames import DEFAULT_MOUNT, DEPTH_MODES, RESOLUTIONS, KinectFrames
 from recorders.kinect.freenect_sync import FreenectSync, captured_output
+from recorders.kinect.replay_guard import ReplayGuard, ReplayNote
 from recorders.kinect.usb import check_kinect
-from recorders.messages import CameraSample, ColorSample, DepthSample, Sample, StaticTransformSample
+from recorders.messages import Sample
 from recorders.session.info import SessionInfo
 
-RESOLUTIONS = {(640, 480): 1, (320, 240): 2, (160, 120): 4}
-# The Jackal's Kinect mast: 0.5 m above base_link, 0.1 m ahead, looking forward (optical z = base x).
-DEFAULT_MOUNT = (0.10, 0.0, 0.50, 0.0)  # x, y, z (m), pitch down (rad)
-
-
-def mount_transform(x: float, y: float, z: float, pitch_down: float = 0.0) -> np.ndarray:
-    """base_link -> camera_color_optical_frame for a forward-looking camera pitched down by `pitch_down`."""
-    optical = np.array([[0.0, 0.0, 1.0], [-1.0, 0.0, 0.0], [0.0, -1.0, 0.0]])  # columns: optical x, y, z in base
-    c, s = np.cos(pitch_down), np.sin(pitch_down)
-    pitch = np.array([[c, 0.0, s], [0.0, 1.0, 0.0], [-s, 0.0, c]])  # about base y: +pitch tilts z down
-    T = np.eye(4)
-    T[:3, :3] = pitch @ optical
-    T[:3, 3] = [x, y, z]
-    return T
+FIRST_FRAME_TIMEOUT_S = 5.0  # libfreenect opened the device but sends nothing
+STALL_TIMEOUT_S = 2.0  # no frame for this long mid-recording: the Kinect is gone; finish the file
+CLOCK_FIT_TIMEOUT_S = 5.0
+# Recorder queue (samples) for the Kinect: the first second is held back for the clock fit and
+# handed over at once, and the queue must absorb that burst while new frames keep coming.
+RECORDER_QUEUE_SAMPLES = 270  # 90 frames of camera_info + colour + depth, about 140 MB at 640x480
 
 
 @dataclass(frozen=True)
@@ -50,7 +45,7 @@ class KinectConfig:
     index: int = 0
     resolution: tuple[int, int] = (WIDTH, HEIGHT)
     depth_mode: str = "registered"  # libfreenect registers (hardware); "disparity": converted here
-    seconds: float = 0.0  # <= 0: until stopped (or the end of a replay)
+    seconds: float = 0.0  # 0: until stopped (or the end of a replay)
     replay: Path | None = None  # a fakenect dump instead of the device
     calibration: KinectCalibration = field(default_factory=KinectCalibration)
     mount: tuple[float, float, float, float] = DEFAULT_MOUNT
@@ -60,222 +55,186 @@ class KinectConfig:
             sizes = ", ".join(f"{w}x{h}" for w, h in RESOLUTIONS)
             raise UserInputError("--resolution", f"{self.resolution[0]}x{self.resolution[1]} is not available: the "
                                                  f"Kinect v1 streams 640x480 colour and depth; recordable sizes are {sizes}")
+        if self.depth_mode not in DEPTH_MODES:
+            raise UserInputError("--depth-mode", f"must be one of {', '.join(DEPTH_MODES)}")
         if self.replay is not None and self.depth_mode != "disparity":
             raise UserInputError(self.replay, "a fakenect dump holds raw disparity only: replay with --depth-mode disparity")
+        if self.index < 0:
+            raise UserInputError("--index", f"must be 0 or more, got {self.index}")
+        if not math.isfinite(self.seconds) or self.seconds < 0:
+            raise UserInputError("--seconds", f"must be a finite number >= 0 (0: until Ctrl-C), got {self.seconds}")
+        cal = self.calibration
+        if not all(math.isfinite(v) for v in (cal.color_fx, cal.color_fy, cal.color_cx, cal.color_cy)) \
+                or cal.color_fx <= 0 or cal.color_fy <= 0:
+            raise UserInputError("--intrinsics", "focal lengths must be positive and all values finite")
+        if not all(math.isfinite(v) for v in self.mount):
+            raise UserInputError("--mount", "values must be finite")
+
+    def frames(self) -> KinectFrames:
+        return KinectFrames(self.resolution, self.depth_mode, self.calibration, self.mount)
 
 
-def downscale_color(rgb: np.ndarray, factor: int) -> np.ndarray:
-    if factor == 1:
-        return rgb
-    return cv2.resize(rgb, (rgb.shape[1] // factor, rgb.shape[0] // factor), interpolation=cv2.INTER_AREA)
+@dataclass
+class ReplayStats:
+    """Where every frame of a replayed dump went: recorded (handed to the recorder, which may still drop
+    some: its dropped_frames) + missed by the driver + not replayed at the end = in the dump."""
 
-
-def downscale_depth(depth_mm: np.ndarray, factor: int) -> np.ndarray:
-    """Median of the valid readings in each factor x factor block (0 when half or more are missing):
-    no depth is invented between a foreground edge and the wall behind it."""
-    if factor == 1:
-        return depth_mm
-    h, w = depth_mm.shape[0] // factor, depth_mm.shape[1] // factor
-    blocks = depth_mm[: h * factor, : w * factor].reshape(h, factor, w, factor).transpose(0, 2, 1, 3).reshape(h, w, -1)
-    blocks = np.sort(blocks, axis=-1)
-    n = blocks.shape[-1]
-    zeros = (blocks == 0).sum(axis=-1)
-    valid = n - zeros
-    pick = np.clip(zeros + np.maximum(valid - 1, 0) // 2, 0, n - 1)
-    out = np.take_along_axis(blocks, pick[..., None], axis=-1)[..., 0]
-    return np.where(valid * 2 > n, out, 0).astype(np.uint16)
-
-
-class KinectFrames:
-    """Device frames -> session samples: colour resized, depth registered (if raw) and resized."""
-
-    def __init__(self, config: KinectConfig) -> None:
-        self.config = config
-        self.factor = RESOLUTIONS[tuple(config.resolution)]
-
-    def camera(self, stamp_ns: int) -> CameraSample:
-        w, h = self.config.resolution
-        return CameraSample(stamp_ns, scaled_intrinsics(self.config.calibration.K_color, 1.0 / self.factor), w, h)
-
-    def color(self, stamp_ns: int, rgb: np.ndarray) -> tuple[Sample, ...]:
-        return (self.camera(stamp_ns), ColorSample(stamp_ns, rgb=downscale_color(rgb, self.factor)))
-
-    def depth(self, stamp_ns: int, depth: np.ndarray) -> tuple[Sample, ...]:
-        if self.config.depth_mode == "disparity":
-            depth = register_disparity(depth, self.config.calibration)
-        return (DepthSample(stamp_ns, downscale_depth(depth, self.factor)),)
-
-    def mount(self, stamp_ns: int) -> StaticTransformSample:
-        return StaticTransformSample(stamp_ns, mount_transform(*self.config.mount))
-
-    def info(self, where: str) -> SessionInfo:
-        w, h = self.config.resolution
-        return SessionInfo(source_kind="kinect", robot="jackal", camera_model="kinect_v1",
-                           source=f"{where} {w}x{h}, depth {self.config.depth_mode}")
+    in_dump: int = 0
+    recorded: int = 0
+    driver_missed: int = 0
+    tail_not_replayed: int = 0
 
 
 class KinectSource:
-    """The Kinect through libfreenect, or a fakenect dump replayed in real time as if it were the
-    device (a rehearsal of the live path). `open()` checks the device and fetches the first frame,
-    so that a missing Kinect is reported before a session file exists."""
+    """`open()` checks the device (or dump), starts fetching and, live, fits the device clock, so
+    that a missing or broken Kinect is reported before a session file exists; `samples()` streams
+    until stopped, the end of a replay, `seconds`, or a Kinect that goes silent."""
 
-    # fakenect's wrapper thread frees its buffers when the dump ends: stop fetching this long before.
-    REPLAY_END_MARGIN_S = 0.15
-
-    def __init__(self, config: KinectConfig) -> None:
+    def __init__(self, config: KinectConfig, device_factory: Callable[[], FrameDevice] | None = None) -> None:
         self.config = config
-        self.frames = KinectFrames(config)
+        self.frames = config.frames()
         self.driver_missed = 0
-        self.replay_tail_skipped = 0
-        self._device: FreenectSync | None = None
+        self.replay_stats: ReplayStats | None = None
+        self._device_factory = device_factory
+        self._device: FrameDevice | None = None
+        self._fetcher: FrameFetcher | None = None
         self._index: DumpIndex | None = None
-        self._first: tuple[np.ndarray, int, int] | None = None  # the probe frame: rgb, ts, receipt ns
+        self._guard: ReplayGuard | None = None
+        self._clock = DeviceClock()
+        self._gaps = FrameGapCounter()
+        self._pending: list[tuple[Fetched, int]] = []  # (frame, unwrapped device ts) fetched before streaming
+        self._yielded: dict[str, int] = {"r": 0, "d": 0}
+        self._last_position: dict[str, int] = {"r": -1, "d": -1}
+
+    # -- opening and closing -------------------------------------------------------------------
+    def _make_device(self) -> FrameDevice:
+        if self._device_factory is not None:
+            return self._device_factory()
+        return FreenectSync(self.config.index, self.config.depth_mode, fakenect=self.config.replay is not None)
 
     def open(self) -> "KinectSource":
         c = self.config
         if c.replay is not None:
             self._index = read_index(c.replay)
             os.environ["FAKENECT_PATH"] = str(Path(c.replay).resolve())
-        else:
+            self._guard = ReplayGuard(self._index)
+        elif self._device_factory is None:
             check_kinect(c.index)
-        self._device = FreenectSync(c.index, c.depth_mode, fakenect=c.replay is not None)
+        self._device = self._make_device()
+        guard = self._guard
+        self._fetcher = FrameFetcher(self._device, guard.decide if guard else None, guard.on_fetched if guard else None)
         with captured_output() as chatter:
+            self._fetcher.start()
             try:
-                rgb, ts = self._device.get_video()
+                first = self._fetcher.next(FIRST_FRAME_TIMEOUT_S)
             except OSError:
-                rgb = None
-        if rgb is None:
+                first = None
+            except TimeoutError:
+                self.close()
+                raise UserInputError("kinect", f"libfreenect opened Kinect #{c.index} but no frame came in "
+                                               f"{FIRST_FRAME_TIMEOUT_S:g} s; replug it (and check its 12 V supply)") from None
+        if first is None:
+            self.close()
             if any("Invalid index" in line for line in chatter):
                 raise UserInputError("kinect", f"libfreenect finds no Kinect #{c.index}; is it plugged in and on its "
                                                "12 V supply?")
             said = f" (libfreenect: {chatter[0]})" if chatter else ""
             raise UserInputError("kinect", f"libfreenect could not open Kinect #{c.index}{said}; is another program "
                                            "using it, or is the USB permission missing (docs/recording-on-the-jackal.md)?")
-        self._first = (rgb, ts, time.time_ns())
+        self._hold(first)
+        if self._guard is None:
+            self._fit_clock()
         return self
 
+    def _hold(self, item: Fetched) -> None:
+        ts = self._clock.observe(item.device_ts, item.receipt_ns)
+        self._gaps.add(item.kind, ts)
+        self.driver_missed = self._gaps.missed
+        self._pending.append((item, ts))
+
+    def _fit_clock(self) -> None:
+        """Collect frames until the device clock is fitted (about half a second); they are kept."""
+        assert self._fetcher is not None
+        t0 = time.monotonic()
+        while not self._clock.ready:
+            try:
+                item = self._fetcher.next(STALL_TIMEOUT_S)
+            except (TimeoutError, OSError) as exc:
+                self.close()
+                raise UserInputError("kinect", f"the Kinect stopped sending frames while starting ({exc}); replug it") from None
+            if item is None:
+                break
+            self._hold(item)
+            if time.monotonic() - t0 > CLOCK_FIT_TIMEOUT_S and not self._clock.usable:
+                self.close()
+                raise UserInputError("kinect", "the Kinect's frame timestamps do not advance; replug it")
+
     def close(self) -> None:
-        if self._device is not None:
-            self._device.close()
+        """Stop fetching; close the device unless a fetch is still blocked in libfreenect (then it dies
+        with the process: calling into libfreenect_sync beside a blocked call is not safe)."""
+        if self._fetcher is not None:
+            if self._fetcher.stop() and self._device is not None:
+                self._device.close()
+            self._fetcher = None
             self._device = None
+        if self._index is not None:
+            self.replay_stats = self._replay_stats()
 
     def info(self) -> SessionInfo:
         c = self.config
         return self.frames.info(f"fakenect replay of {c.replay}" if c.replay is not None
                                 else f"Kinect v1 #{c.index} (libfreenect)")
 
+    # -- streaming -----------------------------------------------------------------------------
+    def _stamp(self, item: Fetched, unwrapped_ts: int) -> int:
+        if isinstance(item.note, ReplayNote):
+            return item.note.stamp_ns
+        return self._clock.stamp_ns(unwrapped_ts)
+
     def samples(self) -> Iterator[Sample | tuple[Sample, ...]]:
-        if self._device is None:
+        if self._fetcher is None:
             self.open()
+        assert self._fetcher is not None
+        first_ns: int | None = None
         try:
-            yield from (self._replay() if self._index is not None else self._live())
-        except OSError as exc:  # unplugged or died mid-recording: keep what we have, finish the file
-            sys.stderr.write(f"\nrnrnav: warning: the Kinect stopped delivering frames ({exc}); finishing the session\n")
+            while True:
+                for item, ts in self._pending:
+                    stamp = self._stamp(item, ts)
+                    if first_ns is None:
+                        first_ns = stamp
+                        yield self.frames.mount(stamp)
+                    if self.config.seconds > 0 and stamp - first_ns >= self.config.seconds * 1e9:
+                        return
+                    sample = self.frames.frame(item.kind, stamp, item.image)
+                    self._yielded[item.kind] += 1  # counted before the yield: a stop may never resume us
+                    if isinstance(item.note, ReplayNote):
+                        self._last_position[item.kind] = item.note.position
+                    if len(self._pending) > 1:  # the held-back burst: hand over part by part, never dropped
+                        yield from sample
+                    else:
+                        yield sample
+                self._pending.clear()
+                try:
+                    item = self._fetcher.next(STALL_TIMEOUT_S)
+                except (TimeoutError, OSError) as exc:  # unplugged or dead: keep what we have, finish the file
+                    sys.stderr.write(f"\nrnrnav: warning: the Kinect stopped delivering frames ({exc}); "
+                                     "finishing the session\n")
+                    return
+                if item is None:
+                    return
+                self._hold(item)
         finally:
             self.close()
 
-    def _out_of_time(self, first_ns: int, stamp_ns: int) -> bool:
-        return self.config.seconds > 0 and stamp_ns - first_ns >= self.config.seconds * 1e9
-
-    def _replay(self) -> Iterator[Sample | tuple[Sample, ...]]:
-        """Alternate colour and depth while fakenect still runs: never ask for a frame the index does
-        not still hold, and stop before fakenect reaches its end (it replays in real time)."""
-        index, device = self._index, self._device
-        assert index is not None and device is not None and self._first is not None
-        rgb, ts_v, probe_ns = self._first
-        first_ns = self._stamp_from_index("r", ts_v)
-        deadline = probe_ns + (index.entries[-1].time_ns - first_ns) - self.REPLAY_END_MARGIN_S * 1e9
-        last: dict[str, int | None] = {"r": ts_v, "d": None}
-        received = {"r": 1, "d": 0}
-        yield self.frames.mount(first_ns)
-        yield self.frames.color(first_ns, rgb)
-        for kind in itertools.cycle("dr"):
-            if kind == "d" and not index.has_after("d", last["d"]):
-                continue
-            if not index.has_after("r", last["r"]) or time.time_ns() >= deadline:
-                break
-            image, ts = device.get_depth() if kind == "d" else device.get_video()
-            last[kind] = ts
-            received[kind] += 1
-            stamp = self._stamp_from_index(kind, ts)
-            if self._out_of_time(first_ns, stamp):
-                break
-            yield self.frames.depth(stamp, image) if kind == "d" else self.frames.color(stamp, image)
-        self.driver_missed, self.replay_tail_skipped = self._replay_losses(index, last, received)
-
-    def _stamp_from_index(self, kind: str, ts: int) -> int:
-        assert self._index is not None
-        t = self._index.time_of(kind, ts)
-        if t is None:
-            raise UserInputError(self._index.folder, f"fakenect replayed a {kind}-frame with timestamp {ts} that "
-                                                     "INDEX.txt does not list")
-        return t
-
-    @staticmethod
-    def _replay_losses(index: DumpIndex, last: dict[str, int | None], received: dict[str, int]) -> tuple[int, int]:
-        """(frames up to the last one received that never reached us, frames after it not replayed)."""
-        missed = tail = 0
-        for kind in ("r", "d"):
-            stream = index.stream(kind)
-            stop = next((i for i, e in enumerate(stream) if e.device_ts == last[kind]), -1)
-            missed += max(0, stop + 1 - received[kind])
-            tail += len(stream) - (stop + 1)
-        return missed, tail
-
-    def _live(self) -> Iterator[Sample | tuple[Sample, ...]]:
-        """Hold frames back until the device clock is fitted (about a second), then stream."""
-        device = self._device
-        assert device is not None and self._first is not None
-        clock = DeviceClock()
-        gaps = FrameGapCounter()
-        rgb, ts_v, host = self._first
-        pending: list[tuple[str, int, np.ndarray]] = [("r", clock.observe(ts_v, host), rgb)]
-        gaps.add("r", pending[0][1])
-        first_ns: int | None = None
-        while True:
-            for kind in "dr":
-                image, ts = device.get_depth() if kind == "d" else device.get_video()
-                pending.append((kind, clock.observe(ts, time.time_ns()), image))
-                gaps.add(kind, pending[-1][1])
-            self.driver_missed = gaps.missed
-            if not clock.ready:
-                if len(pending) > 600 and not clock.usable:
-                    raise UserInputError("kinect", "the Kinect's frame timestamps do not advance; replug it")
-                continue
-            for kind, ts, image in pending:
-                stamp = clock.stamp_ns(ts)
-                if first_ns is None:
-                    first_ns = stamp
-                    yield self.frames.mount(stamp)
-                if self._out_of_time(first_ns, stamp):
-                    return
-                yield self.frames.depth(stamp, image) if kind == "d" else self.frames.color(stamp, image)
-            pending.clear()
-
-
-@dataclass(frozen=True)
-class FakenectDumpSource:
-    """`rnrnav import fakenect DUMP`: every frame of a fakenect-record dump, read from its files (lossless,
-    faster than real time), stamped with the recording host's clock."""
-
-    folder: Path
-    config: KinectConfig = field(default_factory=lambda: KinectConfig(depth_mode="disparity"))
-
-    def __post_init__(self) -> None:
-        read_index(self.folder)  # a bad dump is reported before any session file exists
-
-    def info(self) -> SessionInfo:
-        return KinectFrames(self.config).info(f"fakenect dump {self.folder}")
-
-    def samples(self) -> Iterator[Sample | tuple[Sample, ...]]:
-        index = read_index(self.folder)
-        frames = KinectFrames(self.config)
-        images = [e for e in index.entries if e.kind in "rd"]
-        yield frames.mount(images[0].time_ns)
-        for e in images:
-            stamp = e.time_ns
-            image = load_frame(index, e)
-            yield frames.color(stamp, image) if e.kind == "r" else frames.depth(stamp, image)
+    def _replay_stats(self) -> ReplayStats:
+        index = self._index
+        assert index is not None
+        stats = ReplayStats(in_dump=sum(len(index.stream(k)) for k in "rd"), recorded=sum(self._yielded.values()))
+        for kind in "rd":
+            reached = index.count_up_to(kind, self._last_position[kind])
+            stats.driver_missed += reached - self._yielded[kind]
+            stats.tail_not_replayed += len(index.stream(kind)) - reached
+        return stats
 
 
 class FrameGapCounter:
@@ -297,3 +256,26 @@ class FrameGapCounter:
             if dt > 0:
                 history.append(dt)
         self._last[kind] = unwrapped_ts
+
+
+@dataclass(frozen=True)
+class FakenectDumpSource:
+    """`rnrnav import fakenect DUMP`: every frame of a fakenect-record dump, read from its files (lossless,
+    faster than real time), stamped with the recording host's clock."""
+
+    folder: Path
+    config: KinectConfig = field(default_factory=lambda: KinectConfig(depth_mode="disparity"))
+
+    def __post_init__(self) -> None:
+        read_index(self.folder)  # a bad dump is reported before any session file exists
+
+    def info(self) -> SessionInfo:
+        return self.config.frames().info(f"fakenect dump {self.folder}")
+
+    def samples(self) -> Iterator[Sample | tuple[Sample, ...]]:
+        index = read_index(self.folder)
+        frames = self.config.frames()
+        images = [e for e in index.entries if e.kind in "rd"]
+        yield frames.mount(images[0].time_ns)
+        for e in images:
+            yield frames.frame(e.kind, e.time_ns, load_frame(index, e))

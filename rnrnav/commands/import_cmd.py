@@ -29,7 +29,11 @@ def register(sub: argparse._SubParsersAction) -> None:
         k.add_argument("--jpeg-quality", type=int, default=95)
         k.add_argument("--force", action="store_true", help="overwrite an existing output")
         k.add_argument("--json", action="store_true", help="print the result as JSON")
-        if kind != "bag":
+        if kind == "fakenect":
+            from rnrnav.commands.record_cmd import add_kinect_geometry
+
+            add_kinect_geometry(k)
+        elif kind != "bag":
             k.add_argument("--intrinsics", type=float, nargs=4, metavar=("FX", "FY", "CX", "CY"),
                            help="override the data set's colour intrinsics")
         if kind in ("7scenes", "scannet"):
@@ -51,10 +55,15 @@ def run(args: argparse.Namespace) -> int:
             "camera_info_topic": args.camera_info_topic, "odom_topic": args.odom_topic,
             "ground_truth_topic": args.ground_truth_topic, "odometry_only": args.odometry_only,
         }
+    kinect = None
+    if args.kind == "fakenect":
+        from rnrnav.commands.record_cmd import kinect_config
+
+        kinect = kinect_config(args, "disparity")
     config = ImportConfig(
         kind=args.kind, path=args.path, out=out, color_format=args.color_format,
-        jpeg_quality=args.jpeg_quality, intrinsics=tuple(args.intrinsics) if getattr(args, "intrinsics", None) else None,
-        rate_hz=getattr(args, "rate", 30.0), overwrite=args.force, bag_options=bag_options,
+        jpeg_quality=args.jpeg_quality, intrinsics=tuple(args.intrinsics) if getattr(args, "intrinsics", None) and kinect is None else None,
+        rate_hz=getattr(args, "rate", 30.0), overwrite=args.force, bag_options=bag_options, kinect=kinect,
     )
     result = import_dataset(config)
     if args.json:

@@ -51,10 +51,7 @@ def register(sub: argparse._SubParsersAction) -> None:
                    help="registered: libfreenect registers depth with the unit's own tables (default on hardware); "
                         "disparity: raw disparity converted and registered with the factory model (always for --replay)")
     k.add_argument("--replay", type=Path, metavar="DUMP", help="replay a fakenect-record dump instead of the device")
-    k.add_argument("--intrinsics", type=_floats(4, "--intrinsics"), metavar="FX,FY,CX,CY",
-                   help="your calibrated colour intrinsics at 640x480 (default: Kinect v1 factory 525,525,319.5,239.5)")
-    k.add_argument("--mount", type=_floats(4, "--mount"), metavar="X,Y,Z,PITCH_DEG",
-                   help="camera on base_link: metres ahead, left, up, and degrees pitched down (default 0.1,0,0.5,0)")
+    add_kinect_geometry(k)
     k.set_defaults(run=run_kinect)
     s = kinds.add_parser("synthetic", help="a synthetic RGB-D camera on a robot driving a circle (no hardware)")
     _add_common(s)
@@ -71,6 +68,8 @@ def _report(args: argparse.Namespace, result, extra: dict | None = None) -> None
     else:
         how = f" (stopped by {result.stopped_by})" if result.stopped_by else ""
         missed = f", {extra['driver_missed_frames']} missed by the driver" if extra else ""
+        if extra and "replay" in extra:
+            missed += f", {extra['replay']['tail_not_replayed']} at the dump's end not replayed"
         print(f"wrote {result.path}{how}: {result.counts.get('/camera/color/image_raw/compressed', 0)} frames, "
               f"{result.dropped_frames} dropped{missed}, {result.bytes_written / 1e6:.1f} MB")
 
@@ -88,28 +87,47 @@ def run(args: argparse.Namespace) -> int:
 
 
 def run_kinect(args: argparse.Namespace) -> int:
-    import math
+    from dataclasses import asdict
 
-    from recorders.kinect.calibration import KinectCalibration
     from recorders.live import LiveRecordConfig, record_live
-    from recorders.sources.kinect import DEFAULT_MOUNT, KinectConfig, KinectSource
+    from recorders.sources.kinect import RECORDER_QUEUE_SAMPLES, KinectSource
 
-    calibration = KinectCalibration()
-    if args.intrinsics:
-        calibration = calibration.with_color_intrinsics(*args.intrinsics)
-    mount = DEFAULT_MOUNT if args.mount is None else (*args.mount[:3], math.radians(args.mount[3]))
     depth_mode = args.depth_mode or ("disparity" if args.replay is not None else "registered")
-    config = KinectConfig(index=args.index, resolution=args.resolution, depth_mode=depth_mode, seconds=args.seconds,
-                          replay=args.replay, calibration=calibration, mount=mount)
-    live = LiveRecordConfig(args.out, args.color_format, overwrite=args.force, progress=not args.quiet)
+    config = kinect_config(args, depth_mode, index=args.index, resolution=args.resolution, seconds=args.seconds,
+                           replay=args.replay)
+    live = LiveRecordConfig(args.out, args.color_format, queue_size=RECORDER_QUEUE_SAMPLES, overwrite=args.force,
+                            progress=not args.quiet)
     live.check_output()
     source = KinectSource(config).open()
     try:
         result = record_live(source, live)
     finally:
         source.close()
-    extra = {"driver_missed_frames": source.driver_missed}
-    if args.replay is not None:
-        extra["replay_tail_skipped_frames"] = source.replay_tail_skipped
+    extra: dict = {"driver_missed_frames": source.driver_missed}
+    if source.replay_stats is not None:
+        extra = {"driver_missed_frames": source.replay_stats.driver_missed, "replay": asdict(source.replay_stats)}
     _report(args, result, extra)
     return 0
+
+
+def add_kinect_geometry(p: argparse.ArgumentParser) -> None:
+    """--intrinsics and --mount, shared by `record kinect` and `import fakenect`."""
+    p.add_argument("--intrinsics", type=_floats(4, "--intrinsics"), metavar="FX,FY,CX,CY",
+                   help="your calibrated colour intrinsics at 640x480 (default: Kinect v1 factory 525,525,319.5,239.5)")
+    p.add_argument("--mount", type=_floats(4, "--mount"), metavar="X,Y,Z,PITCH_DEG",
+                   help="camera on base_link: metres ahead, left, up, and degrees pitched down (default 0.1,0,0.5,0)")
+
+
+def kinect_config(args: argparse.Namespace, depth_mode: str, **kwargs):
+    """KinectConfig from --intrinsics/--mount plus the given fields."""
+    import math
+
+    from recorders.kinect.calibration import KinectCalibration
+    from recorders.kinect.frames import DEFAULT_MOUNT
+    from recorders.sources.kinect import KinectConfig
+
+    calibration = KinectCalibration()
+    if args.intrinsics:
+        calibration = calibration.with_color_intrinsics(*args.intrinsics)
+    mount = DEFAULT_MOUNT if args.mount is None else (*args.mount[:3], math.radians(args.mount[3]))
+    return KinectConfig(depth_mode=depth_mode, calibration=calibration, mount=mount, **kwargs)
