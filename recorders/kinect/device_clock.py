@@ -2,9 +2,9 @@
 
 libfreenect_sync hands out the latest frame when asked, so the time a call returns can be late by
 up to a frame (the frame waited in the wrapper's buffer while we fetched the other stream), plus
-USB and scheduling delays. The device timestamps are exact but on the camera's clock; this fits
-host = offset + rate * ts to the least-delayed frames (a least-squares fit, then a refit on the
-quarter of the frames that came soonest after it) and maps every frame through it.
+USB and scheduling delays, all of them positive. The device timestamps are exact but on the
+camera's clock; this fits host = offset + rate * ts through the least-delayed frames (delays are
+one-sided, so those lie nearest the true clock) and maps every frame through it.
 """
 
 from __future__ import annotations
@@ -72,19 +72,31 @@ class DeviceClock:
         rate = float(((x - xm) * (y - ym)).sum()) / var
         return (rate, ym - rate * xm) if rate > 0 else None
 
+    @classmethod
+    def _lower_line(cls, x: np.ndarray, y: np.ndarray, bins: int = 8) -> tuple[float, float] | None:
+        """A line through the least-delayed frame of each of `bins` stretches of time: delays are
+        one-sided, so these lie nearest the true clock, and their spread over the whole recording
+        pins the rate down (a fit to all receipts would carry their delays' noise)."""
+        first = cls._line(x, y)
+        if first is None:
+            return None
+        resid = y - (first[1] + first[0] * x)
+        edges = np.linspace(x.min(), x.max(), bins + 1)
+        which = np.clip(np.searchsorted(edges, x, side="right") - 1, 0, bins - 1)
+        picks = [np.flatnonzero(which == b) for b in range(bins)]
+        lows = np.array([p[np.argmin(resid[p])] for p in picks if len(p)])
+        return cls._line(x[lows], y[lows]) if len(lows) >= 2 else None
+
     def _current_fit(self) -> tuple[float, float] | None:
         if self._fit is not None and len(self._xs) - self._fit_at < self.refit_every:
             return self._fit
         if len(self._xs) < 2:
             return None
         x, y = np.array(self._xs), np.array(self._ys)
-        first = self._line(x, y)
-        if first is None:
+        line = self._lower_line(x, y) or self._line(x, y)
+        if line is None:
             return None
-        resid = y - (first[1] + first[0] * x)
-        soon = resid <= np.quantile(resid, 0.25)
-        line = self._line(x[soon], y[soon]) if soon.sum() >= 2 else None
-        rate = (line or first)[0]
+        rate = line[0]
         recent = slice(-self.offset_window, None)
         offset = float(np.min(y[recent] - rate * x[recent]))  # the least-delayed recent frame
         self._fit, self._fit_at = (rate, offset), len(self._xs)

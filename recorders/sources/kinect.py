@@ -238,23 +238,31 @@ class KinectSource:
 
 
 class FrameGapCounter:
-    """Frames skipped between consecutive fetches of a stream, judged from the median frame interval."""
+    """Frames skipped between consecutive fetches of a stream, judged from the median frame interval
+    (the first ten intervals are judged once the median is known)."""
+
+    WARMUP = 10
 
     def __init__(self) -> None:
         self._last: dict[str, int] = {}
         self._intervals: dict[str, list[int]] = {"r": [], "d": []}
         self.missed = 0
 
+    @staticmethod
+    def _skipped(dt: int, period: float) -> int:
+        return max(0, int(round(dt / period)) - 1) if period > 0 else 0
+
     def add(self, kind: str, unwrapped_ts: int) -> None:
         if kind in self._last:
             dt = unwrapped_ts - self._last[kind]
             history = self._intervals[kind]
-            if len(history) >= 10:
-                period = float(np.median(history[-100:]))
-                if period > 0:
-                    self.missed += max(0, int(round(dt / period)) - 1)
             if dt > 0:
                 history.append(dt)
+            if len(history) == self.WARMUP and dt > 0:
+                period = float(np.median(history))
+                self.missed += sum(self._skipped(d, period) for d in history)
+            elif len(history) > self.WARMUP:
+                self.missed += self._skipped(dt, float(np.median(history[-100:])))
         self._last[kind] = unwrapped_ts
 
 

@@ -24,7 +24,8 @@ class FakeKinect:
         self.constant_ts = constant_ts
         self.ts_start = ts_start
         self.next_index = {"r": 0, "d": 0}
-        self.captured: dict[str, list[tuple[int, float]]] = {"r": [], "d": []}  # (device ts, true host time)
+        # (device ts, true capture time, time the call returned)
+        self.captured: dict[str, list[tuple[int, float, float]]] = {"r": [], "d": []}
         self.skipped = 0
         self.closed = False
         self._never = threading.Event()
@@ -46,7 +47,7 @@ class FakeKinect:
             time.sleep(self.rng.uniform(0, self.jitter_s))  # USB and scheduling delays
         self.next_index[kind] = i + 1
         ts = self.ts_start if self.constant_ts else (self.ts_start + int(round((t_capture - self.t0) * TICK_HZ))) % (1 << 32)
-        self.captured[kind].append((ts, t_capture))
+        self.captured[kind].append((ts, t_capture, time.time()))
         return ts
 
     def get_video(self) -> tuple[np.ndarray, int]:
