@@ -56,7 +56,7 @@ def record_live(source: Source, config: LiveRecordConfig) -> RecordingResult:
     try:
         return record(source.samples(), out, source.info(),
                       RecorderConfig(color_format=config.color_format, queue_size=config.queue_size, live=True),
-                      progress)
+                      progress, getattr(source, "recording_metadata", None))
     finally:
         if progress is not None:
             progress.done()

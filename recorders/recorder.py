@@ -137,11 +137,12 @@ class Recorder:
         self._queue.put(_STOP)
         self._thread.join()
 
-    def finish(self, stopped_by: str | None = None) -> RecordingResult:
-        """Drain the queue, write the summary, rename to the final name."""
+    def finish(self, stopped_by: str | None = None, extra: dict[str, str] | None = None) -> RecordingResult:
+        """Drain the queue, write the summary (plus the source's `extra` figures), rename to the final name."""
         self._join()
         self._raise_if_failed()
         self._writer.add_metadata(topics.RECORDING_METADATA_NAME, {
+            **(extra or {}),
             "dropped_frames": str(self.dropped_frames),
             "stopped_by": stopped_by or "",
             "counts": json.dumps(self._writer.counts, sort_keys=True),
@@ -187,9 +188,11 @@ def record(
     info: SessionInfo,
     config: RecorderConfig = RecorderConfig(),
     on_progress: Callable[[Recorder], None] | None = None,
+    finish_metadata: Callable[[], dict[str, str]] | None = None,
 ) -> RecordingResult:
     """Record every item into `out`: a tuple is one frame (queued, or dropped, as a whole), anything
-    else a single sample. Stops cleanly on SIGINT/SIGTERM.
+    else a single sample. Stops cleanly on SIGINT/SIGTERM. `finish_metadata()` adds the source's own
+    figures (e.g. frames its driver missed) to the recording summary.
 
     On an error in the source an offline recording is deleted (its inputs still exist) while a
     live one keeps its `.partial` for `rnrnav recover`; the error is re-raised either way."""
@@ -205,7 +208,7 @@ def record(
                     on_progress(recorder)
                 if stop.event.is_set():
                     break
-            return recorder.finish(stop.signal_name)
+            return recorder.finish(stop.signal_name, finish_metadata() if finish_metadata else None)
     except BaseException:
         recorder.abort(keep_partial=config.live)
         raise

@@ -104,6 +104,9 @@ def test_fakenect_replay_records_the_original_frames(teddy_dump, tmp_path):
     replay = result["replay"]
     print("replay", stats, replay)
     assert_every_frame_accounted(result, 2 * len(colors))
+    inspect = rnrnav("inspect", out, "--json")
+    recording = json.loads(inspect.stdout)["recording"]
+    assert recording["driver_missed_frames"] == replay["driver_missed"] and recording["dropped_frames"] == 0
 
 
 def assert_every_frame_accounted(result: dict, in_dump: int) -> None:

@@ -58,7 +58,10 @@ class InspectReport:
             lines.append(f"pose source {name}: {v['count']} poses, covers {v['color_frames_covered']} colour frames")
         rec = d.get("recording")
         if rec:
-            lines.append(f"recording: {rec.get('dropped_frames', '?')} dropped frames, stopped by {rec.get('stopped_by') or 'end of input'}")
+            missed = (f", {rec['driver_missed_frames']} missed by the device driver"
+                      if rec.get("driver_missed_frames") is not None else "")
+            lines.append(f"recording: {rec.get('dropped_frames', '?')} dropped frames{missed}, "
+                         f"stopped by {rec.get('stopped_by') or 'end of input'}")
         lines += [f"warning: {w}" for w in d["warnings"]]
         return "\n".join(lines)
 
@@ -135,6 +138,8 @@ def inspect_session(config: InspectConfig) -> InspectReport:
     if recording:
         data["recording"] = {"dropped_frames": int(recording.get("dropped_frames", 0) or 0),
                              "stopped_by": recording.get("stopped_by") or None}
+        if recording.get("driver_missed_frames", "").isdigit():
+            data["recording"]["driver_missed_frames"] = int(recording["driver_missed_frames"])
     w = data["warnings"]
     if info is not None:
         for needed in (topics.COLOR, topics.DEPTH, topics.CAMERA_INFO):

@@ -180,6 +180,14 @@ class KinectSource:
         if self._index is not None:
             self.replay_stats = self._replay_stats()
 
+    def recording_metadata(self) -> dict[str, str]:
+        """Figures for the session's recording summary (shown by `rnrnav inspect`)."""
+        if self._index is not None:
+            stats = self._replay_stats()
+            return {"driver_missed_frames": str(stats.driver_missed),
+                    "replay_tail_not_replayed": str(stats.tail_not_replayed)}
+        return {"driver_missed_frames": str(self.driver_missed)}
+
     def info(self) -> SessionInfo:
         c = self.config
         return self.frames.info(f"fakenect replay of {c.replay}" if c.replay is not None
