@@ -85,6 +85,25 @@ def write_figure(path: Path) -> None:
     print(f"figure: {path}")
 
 
+def measure_generation(seeds: range = range(8)) -> dict[str, float]:
+    """World and texture generation cost (ms): apartments are made on the fly for training data."""
+    from recorders.sim.materials import GENERATORS
+    from recorders.sim.worlds.apartment import generate_apartment
+
+    t = time.perf_counter()
+    for seed in seeds:
+        generate_apartment(seed)
+    apartment_ms = (time.perf_counter() - t) * 1000 / len(seeds)
+    texture_ms = {}
+    for name, make in sorted(GENERATORS.items()):
+        t = time.perf_counter()
+        for seed in range(3):
+            make(np.random.default_rng(seed))
+        texture_ms[name] = (time.perf_counter() - t) * 1000 / 3
+    return {"apartment_ms": apartment_ms, "texture_ms_max": max(texture_ms.values()),
+            "slowest_texture": max(texture_ms, key=texture_ms.get)}
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--frames", type=int, default=60)
@@ -99,8 +118,11 @@ def main(argv: list[str] | None = None) -> int:
     for r in rows:
         goal = "" if r["resolution"] != "640x480" else f">= {GOAL_HZ:g} Hz {'PASS' if r['fps'] >= GOAL_HZ else 'BELOW'}"
         print(f"{r['world']:10s} {r['resolution']:>10s} {r['fps']:9.1f} {r['render_only_fps']:15.1f} {r['ms_per_frame']:9.1f}  {goal}")
+    generation = measure_generation()
+    print(f"generation: {generation['apartment_ms']:.0f} ms per apartment, slowest texture "
+          f"{generation['slowest_texture']} {generation['texture_ms_max']:.1f} ms")
     if args.json:
-        args.json.write_text(json.dumps({"rows": rows, "goal_hz": GOAL_HZ}, indent=2) + "\n")
+        args.json.write_text(json.dumps({"rows": rows, "goal_hz": GOAL_HZ, "generation": generation}, indent=2) + "\n")
     return 0
 
 

@@ -17,6 +17,8 @@ import numpy as np
 
 from recorders.sim import materials as mt
 from recorders.sim.scene import Material, SceneBuilder, World
+from recorders.sim.worlds import furniture
+from recorders.sim.worlds.furniture import Box
 
 WALL_T = 0.1
 DOOR_H = 2.05
@@ -30,7 +32,6 @@ FINISH_OFFSET_M = 0.003  # room-specific wall finish in front of the shared wall
 VIEW_M = 1.5  # posters get a free viewpoint this far in front of them (Landmark.viewpoint's default)
 
 Rect = tuple[float, float, float, float]  # x0, y0, x1, y1
-Box = tuple[float, float, float, float, float, float, str, "str | None", bool]  # lo, hi, material, top, bottom
 
 
 @dataclass
@@ -144,156 +145,6 @@ def _place(local: tuple[float, float, list[Box]], rect: Rect, facing: np.ndarray
     return out
 
 
-# --- furniture: local boxes, width along the wall, depth away from it --------------------------------
-
-
-def _b(x0: float, y0: float, z0: float, x1: float, y1: float, z1: float, key: str, top: str | None = None,
-       bottom: bool = False) -> Box:
-    return (x0, y0, z0, x1, y1, z1, key, top, bottom)
-
-
-def _legs(w: float, d: float, h: float, key: str, t: float = 0.045) -> list[Box]:
-    return [_b(x, y, 0, x + t, y + t, h, key) for x in (0.03, w - 0.03 - t) for y in (0.03, d - 0.03 - t)]
-
-
-def _table(rng: np.random.Generator, w: float, d: float, h: float) -> tuple[float, float, list[Box]]:
-    return w, d, [_b(0, 0, h - 0.035, w, d, h, "top", bottom=True), *_legs(w, d, h - 0.035, "metal")]
-
-
-def _chair(rng: np.random.Generator) -> tuple[float, float, list[Box]]:
-    body = str(rng.choice(["body_a", "body_b", "metal"]))
-    return 0.45, 0.47, [*_legs(0.45, 0.47, 0.43, body, 0.035), _b(0, 0, 0.43, 0.45, 0.47, 0.47, body, "fabric_b"),
-                        _b(0.02, 0, 0.47, 0.43, 0.04, 0.9, body)]
-
-
-def _sofa(rng: np.random.Generator, w: float) -> tuple[float, float, list[Box]]:
-    d, n = 0.9, (1 if w < 1.2 else int(rng.integers(2, 4)))
-    boxes = [_b(0, 0, 0.06, w, d, 0.42, "fabric_a"), _b(0, 0, 0.42, w, 0.22, 0.86, "fabric_a"),
-             _b(0, 0.22, 0.42, 0.18, d, 0.64, "fabric_a"), _b(w - 0.18, 0.22, 0.42, w, d, 0.64, "fabric_a")]
-    boxes += [_b(0.04, 0.04, 0, 0.1, 0.1, 0.06, "body_a"), _b(w - 0.1, d - 0.1, 0, w - 0.04, d - 0.04, 0.06, "body_a")]
-    cw = (w - 0.36) / n
-    boxes += [_b(0.18 + k * cw + 0.005, 0.22, 0.42, 0.18 + (k + 1) * cw - 0.005, d - 0.02, 0.52, "fabric_b")
-              for k in range(n)]
-    return w, d, boxes
-
-
-def _bed(rng: np.random.Generator) -> tuple[float, float, list[Box]]:
-    w, d = float(rng.choice([0.9, 1.4, 1.6, 1.8])), 2.05
-    boxes = [_b(0, 0, 0, w, 0.06, 1.0, "body_a"), _b(0, 0.06, 0, w, d, 0.32, "body_a"),
-             _b(0.03, 0.08, 0.32, w - 0.03, d - 0.03, 0.55, "fabric_b"),
-             _b(0.005, 0.62, 0.5, w - 0.005, d - 0.005, 0.6, "fabric_a")]
-    n = 1 if w < 1.2 else 2
-    pw = (w - 0.2) / n
-    boxes += [_b(0.1 + k * pw + 0.02, 0.12, 0.55, 0.1 + (k + 1) * pw - 0.02, 0.5, 0.68, "fabric_b") for k in range(n)]
-    return w, d, boxes
-
-
-def _drawers(w: float, d: float, h: float, rows: int, body: str) -> list[Box]:
-    """A carcass with a top slab, drawer fronts and handles."""
-    boxes = [_b(0, 0, 0, w, d - 0.02, h - 0.03, body), _b(0, 0, h - 0.03, w, d, h, body, "top")]
-    rh = (h - 0.1) / rows
-    for k in range(rows):
-        z0 = 0.07 + k * rh
-        boxes.append(_b(0.02, d - 0.02, z0 + 0.01, w - 0.02, d, z0 + rh - 0.01, "door"))
-        boxes.append(_b(w / 2 - 0.08, d, z0 + rh / 2 - 0.01, w / 2 + 0.08, d + 0.02, z0 + rh / 2 + 0.01, "metal"))
-    return boxes
-
-
-def _dresser(rng: np.random.Generator) -> tuple[float, float, list[Box]]:
-    w, d, h = float(rng.uniform(0.8, 1.4)), 0.45, float(rng.uniform(0.75, 0.95))
-    return w, d + 0.02, _drawers(w, d, h, 3, str(rng.choice(["body_a", "body_b"])))
-
-
-def _nightstand(rng: np.random.Generator) -> tuple[float, float, list[Box]]:
-    return 0.45, 0.42, _drawers(0.45, 0.4, 0.55, 2, "body_a")
-
-
-def _wardrobe(rng: np.random.Generator) -> tuple[float, float, list[Box]]:
-    w, d, h = float(rng.uniform(1.0, 2.0)), 0.6, float(rng.uniform(2.0, 2.2))
-    body, n = str(rng.choice(["body_a", "body_b"])), int(np.ceil(w / 0.55))
-    boxes = [_b(0, 0, 0, w, d - 0.02, h, body)]
-    for k in range(n):
-        x0, x1 = k * w / n, (k + 1) * w / n
-        boxes.append(_b(x0 + 0.005, d - 0.02, 0.03, x1 - 0.005, d, h - 0.03, "door"))
-        hx = x1 - 0.06 if k % 2 == 0 else x0 + 0.04
-        boxes.append(_b(hx, d, 0.95, hx + 0.02, d + 0.02, 1.25, "metal"))
-    return w, d + 0.02, boxes
-
-
-def _bookshelf(rng: np.random.Generator) -> tuple[float, float, list[Box]]:
-    w, d, h = float(rng.uniform(0.8, 1.6)), 0.32, float(rng.uniform(1.7, 2.1))
-    body, t = str(rng.choice(["body_a", "body_b"])), 0.025
-    boxes = [_b(0, 0, 0, t, d, h, body), _b(w - t, 0, 0, w, d, h, body), _b(t, 0, 0, w - t, 0.015, h, body),
-             _b(t, 0, 0, w - t, d, 0.08, body), _b(t, 0, h - t, w - t, d, h, body)]
-    levels = int((h - 0.1) // 0.36)
-    lh = (h - 0.08 - t) / levels
-    for k in range(levels):
-        z = 0.08 + k * lh
-        if k:
-            boxes.append(_b(t, 0.015, z - t, w - t, d, z, body))
-        x = t + rng.uniform(0.0, 0.1)
-        while x < w - t - 0.06:
-            if rng.random() < 0.12:
-                x += rng.uniform(0.05, 0.2)
-                continue
-            bw = rng.uniform(0.02, 0.05)
-            if x + bw > w - t - 0.005:
-                break
-            bh, bd = rng.uniform(0.15, min(0.3, lh - 0.04)), rng.uniform(0.17, d - 0.04)
-            boxes.append(_b(x, 0.015, z, x + bw, 0.015 + bd, z + bh, f"book{int(rng.integers(4))}"))
-            x += bw + 0.002
-    return w, d, boxes
-
-
-def _tv_stand(rng: np.random.Generator) -> tuple[float, float, list[Box]]:
-    w, d, h = float(rng.uniform(1.2, 1.8)), 0.42, 0.5
-    tw, th = float(rng.uniform(0.9, min(1.3, w))), float(rng.uniform(0.55, 0.75))
-    x0 = (w - tw) / 2
-    boxes = _drawers(w, d - 0.02, h, 1, "body_b")
-    boxes += [_b(w / 2 - 0.12, 0.1, h, w / 2 + 0.12, 0.3, h + 0.06, "screen"),
-              _b(x0, 0.17, h + 0.06, x0 + tw, 0.22, h + 0.06 + th, "screen")]
-    return w, d, boxes
-
-
-def _counter(rng: np.random.Generator, w: float) -> tuple[float, float, list[Box]]:
-    d, body = 0.62, str(rng.choice(["body_a", "body_b"]))
-    boxes = [_b(0, 0, 0, w, d - 0.06, 0.1, "plinth"), _b(0, 0, 0.1, w, d - 0.04, 0.87, body),
-             _b(0, 0, 0.87, w, d, 0.9, "top"), _b(0, 0, 1.45, w, 0.35, 2.1, body, bottom=True)]
-    n = max(1, int(round(w / 0.6)))
-    for k in range(n):
-        x0, x1 = k * w / n + 0.005, (k + 1) * w / n - 0.005
-        boxes += [_b(x0, d - 0.04, 0.12, x1, d - 0.02, 0.85, "door"), _b(x0, 0.35, 1.47, x1, 0.37, 2.08, "door")]
-    sx = float(rng.uniform(0.1, max(0.1, w - 0.7)))
-    boxes.append(_b(sx, 0.12, 0.9, sx + 0.55, 0.5, 0.905, "metal"))
-    return w, d, boxes
-
-
-def _fridge(rng: np.random.Generator) -> tuple[float, float, list[Box]]:
-    h = float(rng.uniform(1.7, 1.95))
-    return 0.62, 0.68, [_b(0, 0, 0, 0.62, 0.64, h, "metal"), _b(0.01, 0.64, 0.02, 0.61, 0.66, 0.95, "metal"),
-                        _b(0.01, 0.64, 0.97, 0.61, 0.66, h - 0.02, "metal"),
-                        _b(0.52, 0.66, 0.75, 0.54, 0.68, 1.2, "plinth")]
-
-
-def _plant(rng: np.random.Generator) -> tuple[float, float, list[Box]]:
-    h = float(rng.uniform(0.9, 1.5))
-    return 0.42, 0.42, [_b(0.06, 0.06, 0, 0.36, 0.36, 0.36, "pot"), _b(0, 0, 0.36, 0.42, 0.42, h * 0.75, "leaves"),
-                        _b(0.08, 0.08, h * 0.75, 0.34, 0.34, h, "leaves")]
-
-
-FURNITURE = {"bed": _bed, "dresser": _dresser, "nightstand": _nightstand, "wardrobe": _wardrobe,
-             "bookshelf": _bookshelf, "tv_stand": _tv_stand, "fridge": _fridge, "plant": _plant,
-             "armchair": lambda rng: _sofa(rng, 0.85)}
-MENUS = {  # per room kind: (piece, probability), in placement order
-    "living": [("sofa", 1.0), ("tv_stand", 0.8), ("bookshelf", 0.8), ("armchair", 0.5), ("plant", 0.6),
-               ("dresser", 0.3), ("plant", 0.3)],
-    "bedroom": [("bed", 1.0), ("nightstand", 0.8), ("wardrobe", 0.9), ("dresser", 0.4), ("desk", 0.35),
-                ("plant", 0.3)],
-    "kitchen": [("counter", 1.0), ("fridge", 0.8), ("dining", 0.7), ("bookshelf", 0.2), ("plant", 0.3)],
-    "office": [("desk", 1.0), ("bookshelf", 0.9), ("bookshelf", 0.5), ("dresser", 0.5), ("armchair", 0.3),
-               ("plant", 0.5)],
-    "dining": [("dining", 1.0), ("dresser", 0.8), ("bookshelf", 0.5), ("plant", 0.5)],
-}
 FLOOR_KINDS = {"kitchen": "tiles", "dining": None, "bedroom": None, "office": None, "living": None}
 
 
@@ -428,12 +279,12 @@ class _Planner:
         room, rng = self.plan.rooms[i], self.rng
         x0, y0, x1, y1 = room.inner
         budget, sofa_side = 0.3 * (x1 - x0) * (y1 - y0), None
-        for kind, prob in MENUS[room.kind]:
+        for kind, prob in furniture.MENUS[room.kind]:
             used = sum(_area(p.footprint) for p in self.plan.pieces if p.room == i)
             if rng.random() > prob or used > budget:
                 continue
             if kind == "sofa":
-                local = _sofa(rng, float(rng.uniform(1.6, 2.4)))
+                local = furniture.sofa(rng, float(rng.uniform(1.6, 2.4)))
                 spot = self.against_wall(i, local)
                 if spot is None:
                     continue
@@ -443,7 +294,7 @@ class _Planner:
                 ca = a + local[0] / 2
                 crect = _on_side(room.inner, sofa_side, ca - tw / 2, ca + tw / 2, 1.31, 1.31 + td)
                 if rng.random() < 0.8 and self.fits(i, crect, (sofa.uid,)):
-                    self.add("coffee_table", i, crect, _table(rng, tw, td, 0.42), n, sofa.uid)
+                    self.add("coffee_table", i, crect, furniture.table(rng, tw, td, 0.42), n, sofa.uid)
                     self.plan.rugs.append(_clip(_grow(crect, 0.45), room.inner))
             elif kind == "desk":
                 w, d = float(rng.uniform(1.1, 1.5)), float(rng.uniform(0.55, 0.62))  # shallow: no pocket under it
@@ -451,10 +302,10 @@ class _Planner:
                 if spot is not None:
                     rect, n, s, a = spot
                     rect = _on_side(room.inner, s, a, a + w, 0.01, 0.01 + d)
-                    desk = self.add(kind, i, rect, _table(rng, w, d, 0.75), n)
+                    desk = self.add(kind, i, rect, furniture.table(rng, w, d, 0.75), n)
                     ca = a + w / 2 + float(rng.uniform(-0.05, 0.05))
                     chair = _on_side(room.inner, s, ca - 0.225, ca + 0.225, d - 0.17, d + 0.3)
-                    self.add("chair", i, chair, _chair(rng), -n, desk.uid)
+                    self.add("chair", i, chair, furniture.chair(rng), -n, desk.uid)
             elif kind == "dining":
                 self.dining(i)
             elif kind == "counter":
@@ -464,13 +315,13 @@ class _Planner:
                     while length >= 1.2:
                         spot = self.against_wall(i, (length, 0.62, []), sides=[s])
                         if spot is not None:
-                            self.add(kind, i, spot[0], _counter(rng, length), spot[1])
+                            self.add(kind, i, spot[0], furniture.counter(rng, length), spot[1])
                             break
                         length -= 0.3
                     if length >= 1.2:
                         break
             else:
-                local = FURNITURE[kind](rng)
+                local = furniture.FURNITURE[kind](rng)
                 sides = None
                 if kind == "tv_stand" and sofa_side is not None:
                     sides = [(sofa_side + 2) % 4, *[k for k in range(4) if k != (sofa_side + 2) % 4]]
@@ -494,7 +345,7 @@ class _Planner:
                 return
             rect, n, s, a = spot
             table = _on_side(inner, s, a + ext, a + ext + w, 0.01, 0.01 + d)
-        t = self.add("dining_table", i, table, _table(rng, table[2] - table[0], table[3] - table[1], 0.75),
+        t = self.add("dining_table", i, table, furniture.table(rng, table[2] - table[0], table[3] - table[1], 0.75),
                      np.array([0.0, 1.0]))
         tx0, ty0, tx1, ty1 = table
         seats: list[tuple[Rect, np.ndarray]] = []
@@ -512,7 +363,7 @@ class _Planner:
                     seats.append((rect, facing))
         for rect, facing in seats:
             if self.fits(i, rect, (t.uid,)):
-                self.add("chair", i, rect, _chair(rng), facing, t.uid)
+                self.add("chair", i, rect, furniture.chair(rng), facing, t.uid)
         self.plan.rugs.append(_clip(_grow(table, 0.6), inner))
 
     def wall_slot(self, i: int, s: int, w: float, z0: float, outer_only: bool = False) -> tuple[float, float] | None:
