@@ -80,7 +80,7 @@ def _components(free: np.ndarray) -> int:
 
 def test_apartments_are_deterministic_and_distinct(apartments):
     fingerprints = set()
-    for seed, (world, _, _) in apartments.items():
+    for seed, (world, _) in apartments.items():
         again = make_apartment(seed)
         assert again.name == world.name == f"apartment_{seed}"
         for attr in ("vertices", "triangles", "tri_uv", "tri_material"):
