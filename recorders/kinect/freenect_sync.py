@@ -11,12 +11,8 @@ from __future__ import annotations
 import ctypes
 import glob
 import os
-import sys
-import tempfile
-from contextlib import contextmanager
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Iterator
 
 import numpy as np
 
@@ -111,28 +107,6 @@ def load(fakenect: bool) -> ctypes.CDLL:
     lib.freenect_sync_stop.restype = None
     _loaded = (backend, lib)
     return lib
-
-
-@contextmanager
-def captured_output() -> Iterator[list[str]]:
-    """Collect what C code prints on fds 1 and 2 (libfreenect's and libusb's chatter) instead of showing it."""
-    lines: list[str] = []
-    sys.stdout.flush()
-    sys.stderr.flush()
-    with tempfile.TemporaryFile() as tmp:
-        saved = [os.dup(1), os.dup(2)]
-        os.dup2(tmp.fileno(), 1)
-        os.dup2(tmp.fileno(), 2)
-        try:
-            yield lines
-        finally:
-            os.dup2(saved[0], 1)
-            os.dup2(saved[1], 2)
-            for fd in saved:
-                os.close(fd)
-            tmp.seek(0)
-            text = tmp.read().decode(errors="replace").replace(".Failed", ".\nFailed")
-            lines.extend(ln.strip() for ln in text.splitlines() if ln.strip())
 
 
 class FreenectSync:

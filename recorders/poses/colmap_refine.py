@@ -19,6 +19,7 @@ import pycolmap
 
 from recorders import geometry
 from recorders.errors import UserInputError
+from recorders.native_output import captured_output
 from recorders.session.reader import FrameConfig, SessionReader
 
 MAX_IMAGES = 60
@@ -80,7 +81,8 @@ def refine_with_colmap(reader: SessionReader, stamps: list[int], poses: dict[int
         ba = pycolmap.BundleAdjustmentOptions()
         ba.refine_focal_length = ba.refine_principal_point = ba.refine_extra_params = False
         ba.print_summary = False
-        pycolmap.bundle_adjustment(rec, ba)
+        with captured_output():  # its heading and timer lines bypass pycolmap.logging
+            pycolmap.bundle_adjustment(rec, ba)
         after = rec.compute_mean_reprojection_error()
         refined: dict[int, np.ndarray] = {}
         ratios = []

@@ -26,10 +26,11 @@ from recorders.kinect.device_clock import DeviceClock
 from recorders.kinect.fakenect_dump import DumpIndex, load_frame, read_index
 from recorders.kinect.fetcher import Fetched, FrameDevice, FrameFetcher
 from recorders.kinect.frames import DEFAULT_MOUNT, DEPTH_MODES, RESOLUTIONS, KinectFrames
-from recorders.kinect.freenect_sync import FreenectSync, captured_output
+from recorders.kinect.freenect_sync import FreenectSync
 from recorders.kinect.replay_guard import ReplayGuard, ReplayNote
 from recorders.kinect.usb import check_kinect
 from recorders.messages import Sample
+from recorders.native_output import captured_output
 from recorders.session.info import SessionInfo
 
 FIRST_FRAME_TIMEOUT_S = 5.0  # libfreenect opened the device but sends nothing
