@@ -33,3 +33,25 @@ def captured_output() -> Iterator[list[str]]:
             tmp.seek(0)
             text = tmp.read().decode(errors="replace").replace(".Failed", ".\nFailed")  # libfreenect omits newlines
             lines.extend(ln.strip() for ln in text.splitlines() if ln.strip())
+
+
+class StdoutToStderr:
+    """While a C library runs in a background thread, send what it prints on fd 1 to fd 2, so that
+    the command's own stdout (its --json result) stays clean."""
+
+    def __init__(self) -> None:
+        self._saved: int | None = None
+
+    def start(self) -> "StdoutToStderr":
+        if self._saved is None:
+            sys.stdout.flush()
+            self._saved = os.dup(1)
+            os.dup2(2, 1)
+        return self
+
+    def stop(self) -> None:
+        if self._saved is not None:
+            sys.stdout.flush()
+            os.dup2(self._saved, 1)
+            os.close(self._saved)
+            self._saved = None

@@ -41,7 +41,7 @@ class FrameFetcher:
     again (END); `on_fetched(kind, ts)` runs in the fetcher thread right after each frame."""
 
     def __init__(self, device: FrameDevice, decide: Callable[[str], str] | None = None,
-                 on_fetched: Callable[[str, int], object] | None = None, queue_size: int = 8) -> None:
+                 on_fetched: Callable[[str, int], object] | None = None, queue_size: int = 32) -> None:
         self.device = device
         self._decide = decide or (lambda kind: FETCH)
         self._on_fetched = on_fetched or (lambda kind, ts: None)

@@ -30,7 +30,7 @@ from recorders.kinect.freenect_sync import FreenectSync
 from recorders.kinect.replay_guard import ReplayGuard, ReplayNote
 from recorders.kinect.usb import check_kinect
 from recorders.messages import Sample
-from recorders.native_output import captured_output
+from recorders.native_output import StdoutToStderr, captured_output
 from recorders.session.info import SessionInfo
 
 FIRST_FRAME_TIMEOUT_S = 5.0  # libfreenect opened the device but sends nothing
@@ -106,6 +106,7 @@ class KinectSource:
         self._pending: list[tuple[Fetched, int]] = []  # (frame, unwrapped device ts) fetched before streaming
         self._yielded: dict[str, int] = {"r": 0, "d": 0}
         self._last_position: dict[str, int] = {"r": -1, "d": -1}
+        self._stdout_guard = StdoutToStderr()  # libfreenect's threads print on stdout at any time
 
     # -- opening and closing -------------------------------------------------------------------
     def _make_device(self) -> FrameDevice:
@@ -122,6 +123,7 @@ class KinectSource:
         elif self._device_factory is None:
             check_kinect(c.index)
         self._device = self._make_device()
+        self._stdout_guard.start()
         guard = self._guard
         self._fetcher = FrameFetcher(self._device, guard.decide if guard else None, guard.on_fetched if guard else None)
         with captured_output() as chatter:
@@ -178,6 +180,7 @@ class KinectSource:
                 self._device.close()
             self._fetcher = None
             self._device = None
+        self._stdout_guard.stop()
         if self._index is not None:
             self.replay_stats = self._replay_stats()
 
