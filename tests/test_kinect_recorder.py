@@ -204,7 +204,7 @@ def test_outputs_that_would_lose_data_are_refused(tmp_path, teddy_dump, cli):
     code, _, err = cli("record", "kinect", "--replay", teddy_dump[0], "--out", tmp_path / "lab.mcap", "--force")
     assert code == 2 and "rnrnav recover" in err and str(crashed) in err
     code, _, err = cli("import", "fakenect", teddy_dump[0], "--out", tmp_path / "lab.mcap", "--force")
-    assert code == 2 and "unfinished recording" in err
+    assert code == 2 and "unfinished live recording" in err
     assert crashed.read_bytes() == b"what a crashed recording left"
 
 
@@ -372,3 +372,59 @@ def test_timestamps_that_never_advance_are_refused_before_any_file(tmp_path, mon
     with pytest.raises(UserInputError, match="do not advance"):
         record_fake(tmp_path, FakeKinect(constant_ts=True))
     assert list(tmp_path.iterdir()) == []
+
+
+def test_device_clock_keeps_refitting_through_thinning_and_a_host_clock_slew():
+    rng = np.random.default_rng(1)
+    clock = DeviceClock(max_points=1500)  # thinning starts after ~25 s of 60 frames/s
+    t = np.arange(0, 300, 1 / 60.0)  # 5 minutes of colour + depth
+    host = t + np.where(t > 150, (t - 150) * 20e-6, 0.0)  # the host clock runs 20 ppm fast after 150 s
+    worst = 0.0
+    for k, (ti, hi) in enumerate(zip(t, host)):
+        u = clock.observe(int(ti * 60e6) % 2**32, int((hi + 0.002 + rng.exponential(0.008)) * 1e9))
+        if k > 600 and k % 97 == 0:
+            worst = max(worst, abs(clock.stamp_ns(u) / 1e9 - hi - 0.002))
+    assert worst < 0.004, worst  # 20 ppm over 150 s is 3 ms: followed, not left to build up
+
+
+def test_a_kinect_that_never_sends_a_frame_is_one_error_and_leaves_stdout_alone(tmp_path, monkeypatch):
+    import recorders.sources.kinect as kinect_source
+
+    monkeypatch.setattr(kinect_source, "FIRST_FRAME_TIMEOUT_S", 0.5)
+    before = os.fstat(1)
+    with pytest.raises(UserInputError, match="no frame came in"):
+        record_fake(tmp_path, FakeKinect(stall_after=0))
+    after = os.fstat(1)
+    assert (before.st_ino, before.st_dev) == (after.st_ino, after.st_dev)
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_recover_a_partial_into_the_name_it_was_recording_to(long_dump, tmp_path, cli):
+    needs_fakenect()
+    out = tmp_path / "lab.mcap"
+    proc = start_recording(long_dump, out)
+    time.sleep(3.0)
+    proc.kill()
+    proc.communicate(timeout=30)
+    partial = Path(str(out) + ".partial")
+    size = partial.stat().st_size
+    code, _, err = cli("recover", partial, "--out", out)  # the documented command
+    assert code == 0, err
+    assert partial.stat().st_size == size  # the input is never touched
+    with SessionReader(out) as reader:
+        assert len(reader.stamps(topics.COLOR)) >= 10
+    code, _, err = cli("record", "kinect", "--replay", long_dump, "--out", out, "--force")
+    assert code == 2 and "unfinished live recording" in err  # until the .partial is moved away
+
+
+def test_an_unfinished_import_is_simply_replaced(tmp_path, cli):
+    from recorders.session.info import SessionInfo
+    from recorders.session.writer import SessionWriter
+
+    out = tmp_path / "s.mcap"
+    w = SessionWriter(out, SessionInfo(source_kind="tum"))
+    w.abort(keep_partial=True)  # as a killed import leaves it
+    assert Path(str(out) + ".partial").exists()
+    code, _, err = cli("import", "tum", REPO / "samples" / "tum_fr3_teddy_36", "--out", out)
+    assert code == 0, err
+    assert out.exists() and not Path(str(out) + ".partial").exists()

@@ -18,7 +18,7 @@ class DeviceClock:
     """Feed (device_ts, receipt host ns) of every frame of every stream; `stamp_ns(ts)` maps a timestamp."""
 
     def __init__(self, min_observations: int = 60, min_span_s: float = 1.0, refit_every: int = 30,
-                 max_points: int = 100_000, offset_window: int = 256) -> None:
+                 max_points: int = 20_000, offset_window: int = 256) -> None:
         self.min_observations = min_observations
         self.min_span_ns = int(min_span_s * 1e9)
         self.refit_every = refit_every
@@ -88,7 +88,7 @@ class DeviceClock:
         return cls._line(x[lows], y[lows]) if len(lows) >= 2 else None
 
     def _current_fit(self) -> tuple[float, float] | None:
-        if self._fit is not None and len(self._xs) - self._fit_at < self.refit_every:
+        if self._fit is not None and self._seen - self._fit_at < self.refit_every:
             return self._fit
         if len(self._xs) < 2:
             return None
@@ -99,7 +99,7 @@ class DeviceClock:
         rate = line[0]
         recent = slice(-self.offset_window, None)
         offset = float(np.min(y[recent] - rate * x[recent]))  # the least-delayed recent frame
-        self._fit, self._fit_at = (rate, offset), len(self._xs)
+        self._fit, self._fit_at = (rate, offset), self._seen
         return self._fit
 
     @property

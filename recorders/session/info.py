@@ -11,6 +11,9 @@ from recorders.errors import UserInputError
 FORMAT_VERSION = 1
 SUPPORTED_VERSIONS = (1,)
 SOURCE_KINDS = ("tum", "7scenes", "scannet", "bag", "sim", "kinect", "synthetic", "merged")
+# Made from inputs that still exist (a data set, a bag, a seeded simulation): an unfinished file of
+# these can be made again, while a live recording's (kinect, synthetic) cannot.
+OFFLINE_SOURCE_KINDS = ("tum", "7scenes", "scannet", "bag", "sim", "merged")
 DEPTH_UNITS = "millimetres"
 
 

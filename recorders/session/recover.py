@@ -22,7 +22,7 @@ from mcap.writer import CompressionType, Writer
 from recorders.errors import UserInputError, require_file
 from recorders.session import topics
 from recorders.session.reader import MCAP_MAGIC
-from recorders.session.writer import DEFAULT_CHUNK_BYTES, partial_path
+from recorders.session.writer import DEFAULT_CHUNK_BYTES, temp_path
 
 
 @dataclass(frozen=True)
@@ -81,23 +81,31 @@ def recover_session(config: RecoverConfig) -> RecoverResult:
         f.seek(0)
         counting = _CountingFile(f)
         result = RecoverResult(out, had_footer=False)
-        tmp = partial_path(out)
-        with open(tmp, "wb") as dst:
-            writer = Writer(dst, chunk_size=DEFAULT_CHUNK_BYTES, compression=CompressionType.ZSTD)
-            writer.start(profile="ros2", library="rnrnav recover")
-            last_good = _copy(StreamReader(counting, emit_chunks=True, validate_crcs=False, record_size_limit=size),
-                              writer, result, counting)
-            result.bytes_discarded = 0 if result.had_footer else size - last_good
-            writer.add_metadata(topics.RECORDING_METADATA_NAME + ".recovered", {
-                "from": str(broken), "chunks_kept": str(result.chunks_kept),
-                "chunks_corrupt": str(result.chunks_corrupt), "bytes_discarded": str(result.bytes_discarded)})
-            writer.finish()
-            dst.flush()
-            os.fsync(dst.fileno())
+        tmp = temp_path(out)
+        try:
+            with open(tmp, "wb") as dst:
+                _salvage_into(dst, counting, size, result, broken)
+        except BaseException:
+            tmp.unlink(missing_ok=True)
+            raise
     os.replace(tmp, out)
     if result.messages_kept == 0:
         result.stopped_because = result.stopped_because or "no complete chunk"
     return result
+
+
+def _salvage_into(dst: Any, counting: _CountingFile, size: int, result: RecoverResult, broken: Path) -> None:
+    writer = Writer(dst, chunk_size=DEFAULT_CHUNK_BYTES, compression=CompressionType.ZSTD)
+    writer.start(profile="ros2", library="rnrnav recover")
+    last_good = _copy(StreamReader(counting, emit_chunks=True, validate_crcs=False, record_size_limit=size),
+                      writer, result, counting)
+    result.bytes_discarded = 0 if result.had_footer else size - last_good
+    writer.add_metadata(topics.RECORDING_METADATA_NAME + ".recovered", {
+        "from": str(broken), "chunks_kept": str(result.chunks_kept),
+        "chunks_corrupt": str(result.chunks_corrupt), "bytes_discarded": str(result.bytes_discarded)})
+    writer.finish()
+    dst.flush()
+    os.fsync(dst.fileno())
 
 
 def _copy(reader: StreamReader, writer: Writer, result: RecoverResult, counting: _CountingFile) -> int:

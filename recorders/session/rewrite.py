@@ -12,7 +12,7 @@ from recorders.errors import UserInputError
 from recorders.messages import OdometrySample, PoseSample
 from recorders.session import codec, topics
 from recorders.session.reader import SessionReader
-from recorders.session.writer import DEFAULT_CHUNK_BYTES, partial_path
+from recorders.session.writer import DEFAULT_CHUNK_BYTES, temp_path
 
 
 def copy_with_poses(src: Path, dst: Path, poses: list[PoseSample], metadata: dict[str, dict[str, str]] | None = None,
@@ -41,7 +41,18 @@ def copy_with(src: Path, dst: Path, extra: list[tuple[str, str, int, bytes]], me
         raise UserInputError(dst, "the output must be a new file: the input session is never modified")
     SessionReader(src).close()  # validates the input (version, summary) with a clear error
     replaced = {topic for topic, _, _, _ in extra}
-    tmp = partial_path(dst)
+    tmp = temp_path(dst)
+    try:
+        _copy_into(src, tmp, extra, metadata, replaced)
+    except BaseException:
+        tmp.unlink(missing_ok=True)
+        raise
+    os.replace(tmp, dst)
+    return dst
+
+
+def _copy_into(src: Path, tmp: Path, extra: list[tuple[str, str, int, bytes]],
+               metadata: dict[str, dict[str, str]] | None, replaced: set[str]) -> None:
     with open(src, "rb") as f_in, open(tmp, "wb") as f_out:
         reader = make_reader(f_in)
         w = Writer(f_out, chunk_size=DEFAULT_CHUNK_BYTES, compression=CompressionType.ZSTD)
@@ -72,5 +83,3 @@ def copy_with(src: Path, dst: Path, extra: list[tuple[str, str, int, bytes]], me
         w.finish()
         f_out.flush()
         os.fsync(f_out.fileno())
-    os.replace(tmp, dst)
-    return dst

@@ -11,6 +11,8 @@ import os
 from pathlib import Path
 
 import numpy as np
+from mcap.records import Metadata
+from mcap.stream_reader import StreamReader
 from mcap.writer import CompressionType, Writer
 
 from recorders import geometry
@@ -25,7 +27,7 @@ from recorders.messages import (
     StaticTransformSample,
 )
 from recorders.session import codec, topics
-from recorders.session.info import SessionInfo
+from recorders.session.info import OFFLINE_SOURCE_KINDS, SessionInfo
 
 COLOR_FORMATS = ("jpeg", "png")
 DEFAULT_CHUNK_BYTES = 2 * 1024 * 1024  # small chunks: at most ~2 MB of data is lost to a SIGKILL
@@ -36,18 +38,41 @@ def partial_path(path: str | Path) -> Path:
     return p.with_name(p.name + ".partial")
 
 
+def temp_path(path: str | Path) -> Path:
+    """Where a file-to-file copy (recover, rewrite) writes before its final rename: never the `.partial`
+    name, which may be the very input being salvaged."""
+    p = Path(path)
+    return p.with_name(p.name + ".writing")
+
+
+def partial_source_kind(partial: Path) -> str | None:
+    """The source_kind in an unfinished session's header (written first, so readable after a crash),
+    or None when the file has none."""
+    try:
+        with open(partial, "rb") as f:
+            for k, record in enumerate(StreamReader(f, skip_magic=False, emit_chunks=True, validate_crcs=False).records):
+                if isinstance(record, Metadata) and record.name == topics.METADATA_NAME:
+                    return dict(record.metadata).get("source_kind")
+                if k > 64:
+                    return None
+    except Exception:  # noqa: BLE001 - any damage means: no readable header
+        return None
+    return None
+
+
 def check_session_target(path: str | Path, overwrite: bool = True) -> Path:
     """Refuse an output that would lose data or cannot be written: an existing session (unless
-    `overwrite`), a directory, or a crashed recording's `.partial` (never overwritten: recover it)."""
+    `overwrite`), a directory, or the `.partial` of a crashed live recording (irreplaceable: never
+    overwritten, even with `overwrite`). An unfinished import's `.partial` is simply replaced."""
     p = Path(path)
     if p.is_dir():
         raise UserInputError(p, "is a directory; give a session file name ending in .mcap")
     if p.exists() and not overwrite:
         raise UserInputError(p, "already exists (pass --force to overwrite it)")
     partial = partial_path(p)
-    if partial.exists():
-        raise UserInputError(partial, f"holds an unfinished recording; salvage it first (rnrnav recover {partial} "
-                                      "--out NAME.mcap) or move it away")
+    if partial.exists() and partial_source_kind(partial) not in OFFLINE_SOURCE_KINDS:
+        raise UserInputError(partial, f"holds an unfinished live recording; salvage it (rnrnav recover {partial} "
+                                      f"--out {p}) and move it away before writing here again")
     return p
 
 

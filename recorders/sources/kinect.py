@@ -115,6 +115,16 @@ class KinectSource:
         return FreenectSync(self.config.index, self.config.depth_mode, fakenect=self.config.replay is not None)
 
     def open(self) -> "KinectSource":
+        """Check, start fetching, probe the first frame and (live) fit the clock; on any failure,
+        including Ctrl-C, everything started is stopped again."""
+        try:
+            self._open()
+        except BaseException:
+            self.close()
+            raise
+        return self
+
+    def _open(self) -> None:
         c = self.config
         if c.replay is not None:
             self._index = read_index(c.replay)
@@ -126,18 +136,19 @@ class KinectSource:
         self._stdout_guard.start()
         guard = self._guard
         self._fetcher = FrameFetcher(self._device, guard.decide if guard else None, guard.on_fetched if guard else None)
+        silent = False
         with captured_output() as chatter:
             self._fetcher.start()
             try:
                 first = self._fetcher.next(FIRST_FRAME_TIMEOUT_S)
+            except TimeoutError:  # (a subclass of OSError: first)
+                first, silent = None, True
             except OSError:
                 first = None
-            except TimeoutError:
-                self.close()
-                raise UserInputError("kinect", f"libfreenect opened Kinect #{c.index} but no frame came in "
-                                               f"{FIRST_FRAME_TIMEOUT_S:g} s; replug it (and check its 12 V supply)") from None
+        if silent:
+            raise UserInputError("kinect", f"libfreenect opened Kinect #{c.index} but no frame came in "
+                                           f"{FIRST_FRAME_TIMEOUT_S:g} s; replug it (and check its 12 V supply)")
         if first is None:
-            self.close()
             if any("Invalid index" in line for line in chatter):
                 raise UserInputError("kinect", f"libfreenect finds no Kinect #{c.index}; is it plugged in and on its "
                                                "12 V supply?")
@@ -147,7 +158,6 @@ class KinectSource:
         self._hold(first)
         if self._guard is None:
             self._fit_clock()
-        return self
 
     def _hold(self, item: Fetched) -> None:
         ts = self._clock.observe(item.device_ts, item.receipt_ns)
@@ -156,20 +166,18 @@ class KinectSource:
         self._pending.append((item, ts))
 
     def _fit_clock(self) -> None:
-        """Collect frames until the device clock is fitted (about half a second); they are kept."""
+        """Collect frames until the device clock is fitted (about a second); they are kept."""
         assert self._fetcher is not None
         t0 = time.monotonic()
         while not self._clock.ready:
             try:
                 item = self._fetcher.next(STALL_TIMEOUT_S)
-            except (TimeoutError, OSError) as exc:
-                self.close()
+            except OSError as exc:  # TimeoutError included
                 raise UserInputError("kinect", f"the Kinect stopped sending frames while starting ({exc}); replug it") from None
             if item is None:
                 break
             self._hold(item)
             if time.monotonic() - t0 > CLOCK_FIT_TIMEOUT_S and not self._clock.usable:
-                self.close()
                 raise UserInputError("kinect", "the Kinect's frame timestamps do not advance; replug it")
 
     def close(self) -> None:
