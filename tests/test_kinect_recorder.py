@@ -156,14 +156,19 @@ def test_sigint_finishes_a_kinect_recording_cleanly(long_dump, tmp_path):
         assert len(reader.stamps(topics.COLOR)) == result["counts"][topics.COLOR]
 
 
-def test_sigkill_leaves_a_recoverable_partial(long_dump, tmp_path, cli):
-    needs_fakenect()
-    out = tmp_path / "k.mcap"
-    proc = start_recording(long_dump, out)
+def killed_mid_recording(dump: Path, out: Path) -> Path:
+    """SIGKILL a replay recording after 3 s; returns the `.partial` it left."""
+    proc = start_recording(dump, out)
     time.sleep(3.0)
     proc.kill()
     proc.communicate(timeout=30)
-    partial = Path(str(out) + ".partial")
+    return Path(str(out) + ".partial")
+
+
+def test_sigkill_leaves_a_recoverable_partial(long_dump, tmp_path, cli):
+    needs_fakenect()
+    out = tmp_path / "k.mcap"
+    partial = killed_mid_recording(long_dump, out)
     assert not out.exists() and partial.exists()
     code, _, err = cli("recover", partial, "--out", tmp_path / "recovered.mcap")
     assert code == 0, err
@@ -402,11 +407,7 @@ def test_a_kinect_that_never_sends_a_frame_is_one_error_and_leaves_stdout_alone(
 def test_recover_a_partial_into_the_name_it_was_recording_to(long_dump, tmp_path, cli):
     needs_fakenect()
     out = tmp_path / "lab.mcap"
-    proc = start_recording(long_dump, out)
-    time.sleep(3.0)
-    proc.kill()
-    proc.communicate(timeout=30)
-    partial = Path(str(out) + ".partial")
+    partial = killed_mid_recording(long_dump, out)
     size = partial.stat().st_size
     code, _, err = cli("recover", partial, "--out", out)  # the documented command
     assert code == 0, err
