@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import os
 import signal
 import subprocess
 import sys
@@ -13,7 +12,7 @@ import numpy as np
 import pytest
 
 from recorders.errors import UserInputError
-from recorders.recorder import Recorder, RecorderConfig, record
+from recorders.recorder import RecorderConfig, record
 from recorders.session import topics
 from recorders.session.recover import RecoverConfig, recover_session
 from recorders.session.reader import FrameConfig, SessionReader

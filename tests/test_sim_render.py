@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import numpy as np
-import pytest
 
 from recorders import geometry
 from recorders.sim.kinect import KinectConfig, KinectModel

@@ -9,7 +9,7 @@ import pytest
 
 from recorders.sim import routes
 from recorders.sim.jackal import Jackal, wrap_angle
-from recorders.sim.scene import Material, SceneBuilder, World
+from recorders.sim.scene import World
 from tests.helpers.sim_worlds import box_room
 
 R = 0.25
