@@ -9,6 +9,7 @@ import pytest
 
 REPO = Path(__file__).resolve().parent.parent
 SHARED_DATA = REPO.parent / "shared" / "data"
+SAMPLE = REPO / "samples" / "tum_fr3_teddy_36"  # shipped: 36 real frames of fr3_teddy
 
 
 def shared(relative: str) -> Path:
@@ -24,6 +25,16 @@ def shared(relative: str) -> Path:
 @pytest.fixture
 def teddy_dir() -> Path:
     return shared("tum_fr3_teddy_200")
+
+
+@pytest.fixture(scope="session")
+def sample_session(tmp_path_factory) -> Path:
+    """The shipped sample imported once per test run; tests only read it."""
+    from rnrnav.cli import main
+
+    out = tmp_path_factory.mktemp("sample") / "sample.mcap"
+    assert main(["import", "tum", str(SAMPLE), "--out", str(out)]) == 0
+    return out
 
 
 @pytest.fixture

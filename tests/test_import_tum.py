@@ -11,10 +11,8 @@ import pytest
 
 from recorders.session.reader import FrameConfig, SessionReader
 from recorders.sources.text_formats import read_tum_list, read_tum_trajectory
+from tests.conftest import SAMPLE
 from tests.helpers.tiny_tum import write_synthetic_tum
-
-REPO = Path(__file__).resolve().parents[1]
-SAMPLE = REPO / "samples" / "tum_fr3_teddy_36"
 
 
 @pytest.fixture(scope="module")

@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import json
-from pathlib import Path
 
 import numpy as np
 
@@ -11,14 +10,10 @@ from recorders.session import topics
 from recorders.session.reader import FrameConfig, SessionReader
 from tests.conftest import shared
 
-REPO = Path(__file__).resolve().parents[1]
-SAMPLE = REPO / "samples" / "tum_fr3_teddy_36"
 
-
-def test_merge_jackal_odometry_with_a_clock_offset(tmp_path, cli):
+def test_merge_jackal_odometry_with_a_clock_offset(sample_session, tmp_path, cli):
     bag = shared("bags/jackal_odom.bag")
-    session = tmp_path / "s.mcap"
-    assert cli("import", "tum", SAMPLE, "--out", session)[0] == 0
+    session = sample_session
     out = tmp_path / "merged.mcap"
     code, _, err = cli("merge", session, "--odom", bag, "--out", out)
     assert code == 2 and "does not overlap" in err and "--clock-offset" in err  # 47 s robot clock vs Unix time
@@ -38,8 +33,7 @@ def test_merge_jackal_odometry_with_a_clock_offset(tmp_path, cli):
     assert all(np.isfinite(f.T_odom_base).all() for f in frames if f.T_odom_base is not None)
 
 
-def test_merge_refuses_a_bag_without_odometry(tmp_path, cli):
-    session = tmp_path / "s.mcap"
-    assert cli("import", "tum", SAMPLE, "--out", session)[0] == 0
+def test_merge_refuses_a_bag_without_odometry(sample_session, tmp_path, cli):
+    session = sample_session
     code, _, err = cli("merge", session, "--odom", tmp_path / "missing.bag", "--out", tmp_path / "m.mcap")
     assert code == 2 and "missing.bag" in err

@@ -13,9 +13,7 @@ from recorders.poses import pose_graph
 from recorders.session import topics
 from recorders.session.reader import SessionReader
 from recorders.sources.text_formats import read_tum_trajectory
-
-REPO = Path(__file__).resolve().parents[1]
-SAMPLE = REPO / "samples" / "tum_fr3_teddy_36"
+from tests.conftest import SAMPLE
 
 
 def ate_rmse(gt_path: Path, est_path: Path) -> tuple[float, int]:
@@ -28,15 +26,6 @@ def ate_rmse(gt_path: Path, est_path: Path) -> tuple[float, int]:
     R = U @ D @ Vt
     err = np.linalg.norm(A @ R.T + (mb - R @ ma) - B, axis=1)
     return float(np.sqrt((err**2).mean())), len(err)
-
-
-@pytest.fixture(scope="module")
-def sample_session(tmp_path_factory) -> Path:
-    from rnrnav.cli import main
-
-    out = tmp_path_factory.mktemp("poses") / "sample.mcap"
-    assert main(["import", "tum", str(SAMPLE), "--out", str(out)]) == 0
-    return out
 
 
 def test_orb_tracks_the_sample_and_writes_a_new_session(sample_session, tmp_path, cli):

@@ -3,15 +3,11 @@
 from __future__ import annotations
 
 import json
-from pathlib import Path
 
 import pytest
 
 from workbench.rnrmap.checkpoint import load_checkpoint, shipped
 from workbench.rnrmap.config import VARIANTS
-
-REPO = Path(__file__).resolve().parents[1]
-SAMPLE = REPO / "samples" / "tum_fr3_teddy_36"
 
 
 @pytest.mark.parametrize("variant", VARIANTS)
@@ -24,15 +20,6 @@ def test_shipped_checkpoint_loads_and_is_small(variant):
     # trained on apartments and fr1_rpy only: the evaluation data never
     sessions = manifest["meta"]["sessions"]
     assert sessions and not any(s.startswith(("lab", "corridor", "teddy", "s.")) for s in sessions)
-
-
-@pytest.fixture(scope="module")
-def sample_session(tmp_path_factory) -> Path:
-    from rnrnav.cli import main
-
-    out = tmp_path_factory.mktemp("shipped") / "sample.mcap"
-    assert main(["import", "tum", str(SAMPLE), "--out", str(out)]) == 0
-    return out
 
 
 def test_build_map_and_eval_render_with_the_shipped_models(sample_session, tmp_path, cli):

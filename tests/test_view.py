@@ -12,25 +12,13 @@ import urllib.request
 from collections import Counter
 from pathlib import Path
 
-import pytest
-
 from recorders import rerun_bridge
 from recorders.recorder import RecorderConfig, record
 from recorders.sources.synthetic import SyntheticSource
 from recorders.view import rerun_executable
 
 REPO = Path(__file__).resolve().parents[1]
-SAMPLE = REPO / "samples" / "tum_fr3_teddy_36"
 ENV = {**os.environ, "RERUN_ANALYTICS": "0"}
-
-
-@pytest.fixture(scope="module")
-def sample_session(tmp_path_factory) -> Path:
-    from rnrnav.cli import main
-
-    out = tmp_path_factory.mktemp("view") / "sample.mcap"
-    assert main(["import", "tum", str(SAMPLE), "--out", str(out)]) == 0
-    return out
 
 
 def _entity_rows(rrd: Path) -> tuple[Counter, dict[str, set[str]]]:

@@ -3,9 +3,9 @@
 from __future__ import annotations
 
 import argparse
-import json
-import sys
 from pathlib import Path
+
+from rnrnav.output import print_result
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -39,9 +39,5 @@ def run(args: argparse.Namespace) -> int:
                                       rpe_delta=args.rpe_delta, rpe_delta_unit=args.rpe_unit, plot=args.plot))
     if args.metrics is not None:
         result.write_metrics(args.metrics)
-    if args.json:
-        json.dump(result.to_dict(), sys.stdout, indent=2)
-        print()
-    else:
-        print(result.to_text())
+    print_result(args.json, result.to_dict(), result.to_text)
     return 0

@@ -3,11 +3,10 @@
 from __future__ import annotations
 
 import argparse
-import json
-import sys
 from pathlib import Path
 
 from recorders.importing import ImportConfig, import_dataset
+from rnrnav.output import print_result
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -66,10 +65,7 @@ def run(args: argparse.Namespace) -> int:
         rate_hz=getattr(args, "rate", 30.0), overwrite=args.force, bag_options=bag_options, kinect=kinect,
     )
     result = import_dataset(config)
-    if args.json:
-        json.dump(result.to_dict(), sys.stdout, indent=2)
-        print()
-    else:
-        counts = ", ".join(f"{t} {n}" for t, n in sorted(result.recording.counts.items()))
-        print(f"wrote {result.recording.path} ({result.recording.bytes_written / 1e6:.1f} MB): {counts}")
+    counts = ", ".join(f"{t} {n}" for t, n in sorted(result.recording.counts.items()))
+    print_result(args.json, result.to_dict(), lambda: (
+        f"wrote {result.recording.path} ({result.recording.bytes_written / 1e6:.1f} MB): {counts}"))
     return 0

@@ -3,12 +3,11 @@
 from __future__ import annotations
 
 import argparse
-import json
 import math
-import sys
 from pathlib import Path
 
 from recorders.session.inspect import InspectConfig, inspect_session
+from rnrnav.output import print_json
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -33,8 +32,7 @@ def _nan_to_none(x):
 def run(args: argparse.Namespace) -> int:
     report = inspect_session(InspectConfig(args.file, args.tolerance))
     if args.json:
-        json.dump(_nan_to_none(report.to_dict()), sys.stdout, indent=2)
-        print()
+        print_json(_nan_to_none(report.to_dict()))
     else:
         print(report.to_text())
     return 0

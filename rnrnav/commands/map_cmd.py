@@ -3,9 +3,9 @@
 from __future__ import annotations
 
 import argparse
-import json
-import sys
 from pathlib import Path
+
+from rnrnav.output import print_json
 
 
 def _size(text: str) -> tuple[int, int]:
@@ -38,8 +38,7 @@ def run_build(args: argparse.Namespace) -> int:
     from workbench.mapping import BuildMapConfig, build_map
 
     result = build_map(BuildMapConfig(args.session, args.out, args.model, args.every, args.pose_source, args.rrd, args.force))
-    json.dump(result.to_dict(), sys.stdout, indent=2)
-    print()
+    print_json(result.to_dict())
     return 0
 
 

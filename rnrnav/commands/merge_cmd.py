@@ -3,9 +3,9 @@
 from __future__ import annotations
 
 import argparse
-import json
-import sys
 from pathlib import Path
+
+from rnrnav.output import print_result
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -24,10 +24,6 @@ def run(args: argparse.Namespace) -> int:
     from recorders.merge import MergeConfig, merge_odometry
 
     r = merge_odometry(MergeConfig(args.session, args.odom, args.out, args.topic, args.clock_offset, args.force))
-    if args.json:
-        json.dump(r.to_dict(), sys.stdout, indent=2)
-        print()
-    else:
-        print(f"wrote {r.out}: {r.odometry_messages} odometry messages, clock offset {r.clock_offset_s:.3f} s, "
-              f"{r.overlap_s:.1f} s overlap with the session")
+    print_result(args.json, r.to_dict(), lambda: f"wrote {r.out}: {r.odometry_messages} odometry messages, clock "
+                 f"offset {r.clock_offset_s:.3f} s, {r.overlap_s:.1f} s overlap with the session")
     return 0

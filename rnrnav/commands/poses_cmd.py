@@ -3,9 +3,9 @@
 from __future__ import annotations
 
 import argparse
-import json
-import sys
 from pathlib import Path
+
+from rnrnav.output import print_result
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -26,10 +26,6 @@ def run(args: argparse.Namespace) -> int:
 
     r = recover_poses(PoseRecoveryConfig(args.session, args.out, args.method, args.tum, not args.no_odometry,
                                          overwrite=args.force, rrd=args.rrd))
-    if args.json:
-        json.dump(r.to_dict(), sys.stdout, indent=2)
-        print()
-    else:
-        print(f"{r.method}: tracked {r.tracked} of {r.frames} frames ({len(r.lost)} lost), {r.keyframes} keyframes, "
-              f"{r.loops} loop closures, {r.fps:.1f} frames/s; wrote {r.out} and {r.tum}")
+    print_result(args.json, r.to_dict(), lambda: f"{r.method}: tracked {r.tracked} of {r.frames} frames ({len(r.lost)} "
+                 f"lost), {r.keyframes} keyframes, {r.loops} loop closures, {r.fps:.1f} frames/s; wrote {r.out} and {r.tum}")
     return 0

@@ -3,9 +3,9 @@
 from __future__ import annotations
 
 import argparse
-import json
-import sys
 from pathlib import Path
+
+from rnrnav.output import print_result
 
 
 def _resolution(text: str) -> tuple[int, int]:
@@ -62,16 +62,15 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 
 def _report(args: argparse.Namespace, result, extra: dict | None = None) -> None:
-    if args.json:
-        json.dump({**result.to_dict(), **(extra or {})}, sys.stdout, indent=2)
-        print()
-    else:
+    def text() -> str:
         how = f" (stopped by {result.stopped_by})" if result.stopped_by else ""
         missed = f", {extra['driver_missed_frames']} missed by the driver" if extra else ""
         if extra and "replay" in extra:
             missed += f", {extra['replay']['tail_not_replayed']} at the dump's end not replayed"
-        print(f"wrote {result.path}{how}: {result.counts.get('/camera/color/image_raw/compressed', 0)} frames, "
-              f"{result.dropped_frames} dropped{missed}, {result.bytes_written / 1e6:.1f} MB")
+        return (f"wrote {result.path}{how}: {result.counts.get('/camera/color/image_raw/compressed', 0)} frames, "
+                f"{result.dropped_frames} dropped{missed}, {result.bytes_written / 1e6:.1f} MB")
+
+    print_result(args.json, {**result.to_dict(), **(extra or {})}, text)
 
 
 def run(args: argparse.Namespace) -> int:

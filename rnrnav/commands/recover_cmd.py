@@ -3,11 +3,11 @@
 from __future__ import annotations
 
 import argparse
-import json
 import sys
 from pathlib import Path
 
 from recorders.session.recover import RecoverConfig, recover_session
+from rnrnav.output import print_result
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -22,15 +22,13 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 def run(args: argparse.Namespace) -> int:
     result = recover_session(RecoverConfig(args.broken, args.out, args.force))
-    if args.json:
-        json.dump(result.to_dict(), sys.stdout, indent=2)
-        print()
-    else:
+    def text() -> str:
         state = "was complete" if result.had_footer else f"was cut: {result.bytes_discarded} trailing bytes discarded"
-        print(f"recovered {result.messages_kept} messages from {result.chunks_kept} chunks into {result.path} "
-              f"({state}; {result.chunks_corrupt} corrupt chunks skipped)")
-        for topic, n in sorted(result.messages_by_topic.items()):
-            print(f"  {topic}: {n}")
+        lines = [f"recovered {result.messages_kept} messages from {result.chunks_kept} chunks into {result.path} "
+                 f"({state}; {result.chunks_corrupt} corrupt chunks skipped)"]
+        return "\n".join(lines + [f"  {topic}: {n}" for topic, n in sorted(result.messages_by_topic.items())])
+
+    print_result(args.json, result.to_dict(), text)
     if not result.is_session:
         print("note: no rnrnav.session header survived; the output is a plain MCAP", file=sys.stderr)
     return 0

@@ -3,11 +3,10 @@
 from __future__ import annotations
 
 import argparse
-import json
-import sys
 from pathlib import Path
 
 from rnrnav.commands.record_cmd import _resolution
+from rnrnav.output import print_result
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -33,11 +32,7 @@ def run(args: argparse.Namespace) -> int:
     w, h = args.resolution
     config = SimConfig(args.world, args.route, args.seconds, args.seed, w, h)
     result = record_simulation(config, args.out, args.force, args.color_format)
-    if args.json:
-        json.dump(result.to_dict(), sys.stdout, indent=2)
-        print()
-    else:
-        print(f"wrote {result.path}: {result.counts.get('/camera/color/image_raw/compressed', 0)} frames, "
-              f"{result.counts.get('/odom', 0)} odometry, {result.bytes_written / 1e6:.1f} MB "
-              f"in {result.wall_time_s:.1f} s")
+    print_result(args.json, result.to_dict(), lambda: (
+        f"wrote {result.path}: {result.counts.get('/camera/color/image_raw/compressed', 0)} frames, "
+        f"{result.counts.get('/odom', 0)} odometry, {result.bytes_written / 1e6:.1f} MB in {result.wall_time_s:.1f} s"))
     return 0

@@ -3,9 +3,9 @@
 from __future__ import annotations
 
 import argparse
-import json
-import sys
 from pathlib import Path
+
+from rnrnav.output import print_json
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -31,6 +31,5 @@ def run(args: argparse.Namespace) -> int:
     result = train_autoencoder(TrainConfig(tuple(args.sessions), args.out, args.variant, args.steps, args.lr,
                                            every=args.every, seed=args.seed, device=args.device, threads=args.threads,
                                            rerun=not args.no_rerun))
-    json.dump(result.to_dict(), sys.stdout, indent=2)
-    print()
+    print_json(result.to_dict())
     return 0
