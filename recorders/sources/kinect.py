@@ -14,6 +14,7 @@ import math
 import os
 import sys
 import time
+from collections import deque
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Callable, Iterator
@@ -258,14 +259,15 @@ class KinectSource:
 
 
 class FrameGapCounter:
-    """Frames skipped between consecutive fetches of a stream, judged from the median frame interval
-    (the first ten intervals are judged once the median is known)."""
+    """Frames skipped between consecutive fetches of a stream, judged from the median of the last
+    100 frame intervals (the first ten are judged once that median exists)."""
 
     WARMUP = 10
 
     def __init__(self) -> None:
         self._last: dict[str, int] = {}
-        self._intervals: dict[str, list[int]] = {"r": [], "d": []}
+        self._intervals: dict[str, deque[int]] = {"r": deque(maxlen=100), "d": deque(maxlen=100)}
+        self._judged: dict[str, bool] = {"r": False, "d": False}
         self.missed = 0
 
     @staticmethod
@@ -278,11 +280,12 @@ class FrameGapCounter:
             history = self._intervals[kind]
             if dt > 0:
                 history.append(dt)
-            if len(history) == self.WARMUP and dt > 0:
+            if self._judged[kind]:
+                self.missed += self._skipped(dt, float(np.median(history)))
+            elif len(history) >= self.WARMUP:
                 period = float(np.median(history))
                 self.missed += sum(self._skipped(d, period) for d in history)
-            elif len(history) > self.WARMUP:
-                self.missed += self._skipped(dt, float(np.median(history[-100:])))
+                self._judged[kind] = True
         self._last[kind] = unwrapped_ts
 
 
