@@ -26,7 +26,7 @@ REPO = Path(__file__).resolve().parents[1]
 @pytest.fixture(scope="module")
 def session(tmp_path_factory) -> Path:
     path = tmp_path_factory.mktemp("rnr") / "syn.mcap"
-    record_simulation(SimConfig("lab", "survey", 3.0, 0, 160, 120), path)
+    record_simulation(SimConfig("apartment:2", "random", 3.0, 0, 160, 120), path)  # lab is an evaluation world
     return path
 
 

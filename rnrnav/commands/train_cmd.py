@@ -22,14 +22,22 @@ def register(sub: argparse._SubParsersAction) -> None:
     a.add_argument("--device", default="cpu", help="cpu or cuda")
     a.add_argument("--threads", type=int, default=0, help="torch threads per process (0: default)")
     a.add_argument("--no-rerun", action="store_true", help="do not write train.rrd")
+    a.add_argument("--init", type=Path, help="start from this checkpoint's weights (same variant)")
+    a.add_argument("--mlp-width", type=int, default=None, help="decoder MLP width (default %(default)s: the model's)")
+    a.add_argument("--render-width", type=int, default=None, help="2-D render network width")
+    a.add_argument("--targets", type=int, default=4, help="target crops rendered per example (default %(default)s)")
     a.set_defaults(run=run)
 
 
 def run(args: argparse.Namespace) -> int:
     from workbench.rnrmap.training import TrainConfig, train_autoencoder
 
+    from workbench.rnrmap.dataset import WindowConfig
+
+    overrides = {k: v for k, v in (("mlp_width", args.mlp_width), ("render_width", args.render_width)) if v is not None}
     result = train_autoencoder(TrainConfig(tuple(args.sessions), args.out, args.variant, args.steps, args.lr,
                                            every=args.every, seed=args.seed, device=args.device, threads=args.threads,
-                                           rerun=not args.no_rerun))
+                                           rerun=not args.no_rerun, init=args.init, model_overrides=overrides,
+                                           window=WindowConfig(targets=args.targets)))
     print_json(result.to_dict())
     return 0

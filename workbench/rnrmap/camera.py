@@ -13,24 +13,54 @@ def standard_size(K: np.ndarray, width: int, height: int, focal_px: float = STAN
     """(width, height, K') of an image resized so that fx = fy = `focal_px` (Kinect 640x480 -> about 156x117)."""
     sx, sy = focal_px / float(K[0, 0]), focal_px / float(K[1, 1])
     w, h = max(8, int(round(width * sx))), max(8, int(round(height * sy)))
-    sx, sy = w / width, h / height  # the exact scale of the rounded size
-    K2 = np.array([[K[0, 0] * sx, 0, (K[0, 2] + 0.5) * sx - 0.5], [0, K[1, 1] * sy, (K[1, 2] + 0.5) * sy - 0.5], [0, 0, 1.0]])
-    return w, h, K2
+    return w, h, scale_intrinsics_np(K, w / width, h / height)  # the exact scale of the rounded size
 
 
 def standardize(rgb: np.ndarray, depth_m: np.ndarray, K: np.ndarray,
                 focal_px: float = STANDARD_FOCAL_PX) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Resize colour (area) and depth (nearest: never mixes a foreground and a background depth)."""
+    """Resize colour (area) and depth (nearest: never mixes a foreground and a background depth).
+
+    Depth uses INTER_NEAREST_EXACT, which samples the source pixel under each target pixel's centre
+    (plain INTER_NEAREST takes the one half a target pixel up-left of where K' says)."""
     h0, w0 = depth_m.shape
     w, h, K2 = standard_size(K, w0, h0, focal_px)
     rgb_s = cv2.resize(rgb, (w, h), interpolation=cv2.INTER_AREA)
-    depth_s = cv2.resize(depth_m.astype(np.float32), (w, h), interpolation=cv2.INTER_NEAREST)
+    depth_s = cv2.resize(depth_m.astype(np.float32), (w, h), interpolation=cv2.INTER_NEAREST_EXACT)
     return rgb_s, depth_s, K2
+
+
+def scale_intrinsics_np(K: np.ndarray, sx: float, sy: float | None = None) -> np.ndarray:
+    """K (3, 3) of the same camera on an image scaled by (sx, sy), pixel centres kept (the one definition)."""
+    sy = sx if sy is None else sy
+    K2 = np.array(K, dtype=np.float64, copy=True)
+    K2[0, 0] *= sx
+    K2[1, 1] *= sy
+    K2[0, 2] = (K[0, 2] + 0.5) * sx - 0.5
+    K2[1, 2] = (K[1, 2] + 0.5) * sy - 0.5
+    return K2
+
+
+BLOCK_DEPTH_SPREAD_M = 0.1  # a 2 x 2 block whose valid depths differ more than this straddles an edge
+
+
+def ray_depth(depth_m: torch.Tensor, height: int, width: int) -> torch.Tensor:
+    """Depth (B, height, width) seen by rays cast at half resolution: a half-resolution ray passes through
+    the centre of a 2 x 2 block of full-resolution pixels (2i + 0.5), so its depth is the mean of the block's
+    valid depths; blocks with no valid depth, or straddling a depth edge, are 0 (unknown)."""
+    B = depth_m.shape[0]
+    d = depth_m[:, : 2 * height, : 2 * width].reshape(B, height, 2, width, 2).permute(0, 1, 3, 2, 4).reshape(B, height, width, 4)
+    valid = d > 0
+    n = valid.sum(-1)
+    mean = (d * valid).sum(-1) / n.clamp_min(1)
+    hi = torch.where(valid, d, torch.zeros_like(d)).amax(-1)
+    lo = torch.where(valid, d, torch.full_like(d, float("inf"))).amin(-1)
+    ok = (n > 0) & (hi - lo <= BLOCK_DEPTH_SPREAD_M)
+    return torch.where(ok, mean, torch.zeros_like(mean))
 
 
 def scale_intrinsics(K: torch.Tensor, factor: float) -> torch.Tensor:
     """K (..., 3, 3) of the same camera on an image `factor` times the size (pixel centres kept)."""
-    K = K.clone()
+    K = K.clone()  # same formula as scale_intrinsics_np, on tensors (batched, differentiable)
     K[..., 0, 0] *= factor
     K[..., 1, 1] *= factor
     K[..., 0, 2] = (K[..., 0, 2] + 0.5) * factor - 0.5

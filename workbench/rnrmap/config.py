@@ -32,6 +32,7 @@ class ModelConfig:
     grid: GridConfig = field(default_factory=GridConfig)
     feature_dim: int = 16  # volume-rendered feature channels fed to the 2-D network
     mlp_width: int = 64
+    render_width: int = 48  # channels of the 2-D network from rendered features to RGB
     height_pe_bands: int = 6  # encoding of the sample height in the decoder MLP
     near_m: float = 0.1
     far_m: float = 6.0

@@ -48,7 +48,7 @@ def load_scene(path: str | Path, every: int = 3, pose_source: str = "auto", max_
 class WindowConfig:
     window: int = 12  # frames a training example spans (after `every`)
     context: int = 4  # frames the map is built from
-    targets: int = 2  # rendered: one of the context frames ("seen") and one other
+    targets: int = 4  # rendered: half of them context frames ("seen"), half others (rays are cheap next to the encoder)
     crop: int = 64  # target crop side in standardised pixels (rays are cast at half that)
 
 
@@ -61,7 +61,10 @@ def sample_example(scenes: list[Scene], rng: np.random.Generator, cfg: WindowCon
     idx = np.arange(start, start + span)
     ctx = np.sort(rng.choice(idx, size=min(cfg.context, span), replace=False))
     others = np.setdiff1d(idx, ctx)
-    tgt = [int(rng.choice(ctx))] + ([int(rng.choice(others))] if len(others) and cfg.targets > 1 else [])
+    n_seen = max(1, cfg.targets // 2)  # half the targets are context frames ("seen"), half are not
+    n_other = min(cfg.targets - n_seen, len(others))
+    tgt = [int(i) for i in rng.choice(ctx, size=min(n_seen, len(ctx)), replace=False)]
+    tgt += [int(i) for i in rng.choice(others, size=n_other, replace=False)] if n_other else []
     H, W = scene.depth.shape[1:]
     c = min(cfg.crop, H, W) // 2 * 2
     y0 = [int(rng.integers(0, H - c + 1)) // 2 * 2 for _ in tgt]

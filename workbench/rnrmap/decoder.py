@@ -10,9 +10,9 @@ import torch
 import torch.nn.functional as F
 from torch import nn
 
-from workbench.rnrmap.camera import pixel_rays, positional_encoding, scale_intrinsics
+from workbench.rnrmap.camera import pixel_rays, positional_encoding, ray_depth, scale_intrinsics
 from workbench.rnrmap.config import ModelConfig
-from workbench.rnrmap.registration import MapFrame
+from workbench.rnrmap.registration import MapFrame, observed
 
 
 class Decoder(nn.Module):
@@ -24,9 +24,10 @@ class Decoder(nn.Module):
         self.mlp = nn.Sequential(nn.Linear(c_in, w), nn.ReLU(inplace=True), nn.Linear(w, w), nn.ReLU(inplace=True),
                                  nn.Linear(w, 1 + config.feature_dim))
         f = config.feature_dim
-        self.to_rgb = nn.Sequential(nn.Conv2d(f + 1, 48, 3, padding=1), nn.ReLU(inplace=True),
-                                    nn.Conv2d(48, 48, 3, padding=1), nn.ReLU(inplace=True),
-                                    nn.Conv2d(48, 3 * 4, 3, padding=1), nn.PixelShuffle(2))
+        r = config.render_width
+        self.to_rgb = nn.Sequential(nn.Conv2d(f + 1, r, 3, padding=1), nn.ReLU(inplace=True),
+                                    nn.Conv2d(r, r, 3, padding=1), nn.ReLU(inplace=True),
+                                    nn.Conv2d(r, 3 * 4, 3, padding=1), nn.PixelShuffle(2))
 
     def _field(self, M: torch.Tensor, occ: torch.Tensor, frame: MapFrame, pts: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
         """Density (B, R, S) and features (B, R, S, F) at world points pts (B, R, S, 3)."""
@@ -45,9 +46,12 @@ class Decoder(nn.Module):
         return density, out[..., 1:]
 
     @staticmethod
-    def _composite(density: torch.Tensor, feats: torch.Tensor, t: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor, torch.Tensor]:
-        """Volume rendering along t (B, R, S) -> features (B, R, F), depth (B, R), opacity (B, R), weights."""
-        delta = torch.diff(t, dim=-1, append=t[..., -1:] + 1e3)
+    def _composite(density: torch.Tensor, feats: torch.Tensor, t: torch.Tensor, ray_norm: torch.Tensor
+                   ) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor, torch.Tensor]:
+        """Volume rendering along t (B, R, S) -> features (B, R, F), depth (B, R), opacity (B, R), weights.
+        t is optical depth (rays have z = 1); `ray_norm` (B, R) turns its steps into distance travelled,
+        so a corner ray crosses the same density as thickly as the centre ray."""
+        delta = torch.diff(t, dim=-1, append=t[..., -1:] + 1e3) * ray_norm[..., None]
         alpha = 1.0 - torch.exp(-density * delta)
         trans = torch.cumprod(torch.cat([torch.ones_like(alpha[..., :1]), 1.0 - alpha + 1e-7], dim=-1), dim=-1)[..., :-1]
         w = alpha * trans
@@ -64,21 +68,22 @@ class Decoder(nn.Module):
         origin, dirs = pixel_rays(K_half, T_world_camera, h, w)
         B = dirs.shape[0]
         dirs = dirs.reshape(B, h * w, 3)
-        occ = (N > 0).to(M.dtype)
+        ray_norm = dirs.norm(dim=-1)
+        occ = observed(N).to(M.dtype)
         if depth_hint_m is not None:
-            t = self._training_samples(depth_hint_m[:, ::2, ::2][:, :h, :w].reshape(B, h * w), c.train_samples)
+            t = self._training_samples(ray_depth(depth_hint_m, h, w).reshape(B, h * w), c.train_samples)
         else:
             t = self._stratified(B, h * w, c.eval_samples, M.device, M.dtype, jitter=False)
         pts = origin[:, None, None, :] + dirs[:, :, None, :] * t[..., None]
         density, feats = self._field(M, occ, frame, pts)
         if depth_hint_m is None and c.eval_fine_samples > 0:
             with torch.no_grad():
-                _, _, _, wts = self._composite(density, feats, t)
+                _, _, _, wts = self._composite(density, feats, t, ray_norm)
                 t_fine = self._importance(t, wts, c.eval_fine_samples)
             t = torch.sort(torch.cat([t, t_fine], dim=-1), dim=-1).values
             pts = origin[:, None, None, :] + dirs[:, :, None, :] * t[..., None]
             density, feats = self._field(M, occ, frame, pts)
-        feat, depth, acc, _ = self._composite(density, feats, t)
+        feat, depth, acc, _ = self._composite(density, feats, t, ray_norm)
         img = torch.cat([feat, acc[..., None]], dim=-1).permute(0, 2, 1).reshape(B, -1, h, w)
         rgb = torch.sigmoid(self.to_rgb(img))
         if rgb.shape[-2:] != (height, width):

@@ -55,15 +55,29 @@ def fuse(S: torch.Tensor, N: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
     return S.sum(dim=0), N.sum(dim=0)
 
 
-def normalized(S: torch.Tensor, N: torch.Tensor, eps: float = 1e-12) -> torch.Tensor:
-    """M = S / N where N > 0, 0 elsewhere; S (..., D, U, V), N (..., U, V)."""
-    return S / N.clamp_min(eps).unsqueeze(-3) * (N > eps).unsqueeze(-3)
+OBSERVED_REL = 1e-7  # a cell counts as observed when its weight exceeds this fraction of the map's largest
+
+
+def observed(N: torch.Tensor, rel: float = OBSERVED_REL) -> torch.Tensor:
+    """Cells (..., U, V) that hold codes. Relative to each map's largest weight, because softmax weights
+    (eq. 4) sum to 1 over a frame's pixels and so are tiny in absolute terms (a median of about 4e-6)."""
+    peak = N.flatten(-2).amax(-1)[..., None, None]
+    return (N > rel * peak) & (N > 0)
+
+
+def normalized(S: torch.Tensor, N: torch.Tensor) -> torch.Tensor:
+    """M = S / N where the cell is observed, 0 elsewhere; S (..., D, U, V), N (..., U, V)."""
+    keep = observed(N)
+    return S / torch.where(keep, N, torch.ones_like(N)).unsqueeze(-3) * keep.unsqueeze(-3)
 
 
 def rotate_map(M: torch.Tensor, N: torch.Tensor, angle_rad: float | torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
     """Eq. 7: rotate (M * N) and N about the map centre by bilinear interpolation, then divide, so each
     cell's codes keep their importance. M (B, D, U, V), N (B, U, V) -> rotated M, N (same shapes).
-    The angle turns the map counter-clockwise in the (x = u, y = v) plane."""
+    The angle turns the map counter-clockwise in the (x = u, y = v) plane. Only square grids rotate
+    rigidly (grid_sample's normalised coordinates would stretch a U != V grid), so others are refused."""
+    if M.shape[-2] != M.shape[-1]:
+        raise ValueError(f"rotate_map needs a square grid, got {M.shape[-2]} x {M.shape[-1]} cells")
     B = M.shape[0]
     a = torch.as_tensor(angle_rad, dtype=M.dtype, device=M.device).reshape(-1).expand(B)
     c, s = torch.cos(a), torch.sin(a)
@@ -75,4 +89,4 @@ def rotate_map(M: torch.Tensor, N: torch.Tensor, angle_rad: float | torch.Tensor
     both = torch.cat([M * N[:, None], N[:, None]], dim=1)
     out = F.grid_sample(both, grid, mode="bilinear", padding_mode="zeros", align_corners=False)
     N_r = out[:, -1]
-    return normalized(out[:, :-1], N_r, 1e-6), N_r
+    return normalized(out[:, :-1], N_r), N_r

@@ -22,8 +22,10 @@ import torch.distributed as dist
 import torch.nn.functional as F
 
 from recorders.errors import UserInputError
+from workbench.rnrmap.camera import ray_depth
 from workbench.rnrmap.checkpoint import save_checkpoint
 from workbench.rnrmap.config import ModelConfig
+from workbench.rnrmap.leakage import refuse_evaluation_sessions
 from workbench.rnrmap.dataset import Scene, WindowConfig, load_scene, sample_example
 from workbench.rnrmap.model import RNRMapModel
 from workbench.rnrmap.registration import MapFrame
@@ -48,6 +50,7 @@ class TrainConfig:
     window: WindowConfig = field(default_factory=WindowConfig)
     model_overrides: dict[str, Any] = field(default_factory=dict)
     rerun: bool = True
+    init: Path | None = None  # a checkpoint to start from (widened function-preservingly when the run is wider)
 
 
 @dataclass
@@ -63,12 +66,24 @@ class TrainResult:
                 "resumed_from": self.resumed_from}
 
 
-def _distributed() -> tuple[int, int]:
-    if int(os.environ.get("WORLD_SIZE", "1")) > 1 and not dist.is_initialized():
-        dist.init_process_group("nccl" if torch.cuda.is_available() and os.environ.get("RNRNAV_BACKEND") != "gloo" else "gloo")
+def _distributed(device: str) -> tuple[int, int, torch.device]:
+    """(rank, world size, this process's device). Under torchrun each rank takes cuda:LOCAL_RANK; the
+    backend follows --device (NCCL for cuda, gloo for cpu), not whatever the machine happens to have."""
+    dev = torch.device(device)
+    if dev.type == "cuda" and not torch.cuda.is_available():
+        raise UserInputError(None, "--device cuda was asked for but this machine has no CUDA device")
+    world = int(os.environ.get("WORLD_SIZE", "1"))
+    if dev.type == "cuda" and dev.index is None:
+        local = int(os.environ.get("LOCAL_RANK", "0"))
+        if local >= torch.cuda.device_count():
+            raise UserInputError(None, f"LOCAL_RANK {local} but only {torch.cuda.device_count()} CUDA device(s)")
+        dev = torch.device("cuda", local)
+        torch.cuda.set_device(dev)
+    if world > 1 and not dist.is_initialized():
+        dist.init_process_group("nccl" if dev.type == "cuda" else "gloo")
     if dist.is_initialized():
-        return dist.get_rank(), dist.get_world_size()
-    return 0, 1
+        return dist.get_rank(), dist.get_world_size(), dev
+    return 0, 1, dev
 
 
 def example_loss(model: torch.nn.Module, batch: dict[str, torch.Tensor], cfg: ModelConfig,
@@ -80,7 +95,7 @@ def example_loss(model: torch.nn.Module, batch: dict[str, torch.Tensor], cfg: Mo
     out = model(batch["ctx_rgb"], batch["ctx_depth"], batch["ctx_K"], batch["ctx_T"], batch["tgt_K"], batch["tgt_T"],
                 h, w, frame, batch["tgt_depth"])
     rgb_loss = F.l1_loss(out["rgb"], batch["tgt_rgb"])
-    d_obs = batch["tgt_depth"][:, ::2, ::2][:, : out["depth"].shape[1], : out["depth"].shape[2]]
+    d_obs = ray_depth(batch["tgt_depth"], out["depth"].shape[1], out["depth"].shape[2])
     valid = d_obs > 0
     d_loss = (out["depth"] - d_obs).abs()[valid].mean() / cfg.far_m if valid.any() else rgb_loss * 0
     loss = rgb_loss + depth_weight * d_loss
@@ -90,23 +105,25 @@ def example_loss(model: torch.nn.Module, batch: dict[str, torch.Tensor], cfg: Mo
 
 
 def train_autoencoder(config: TrainConfig) -> TrainResult:
-    rank, world = _distributed()
+    rank, world, device = _distributed(config.device)
     if config.threads:
         torch.set_num_threads(config.threads)
-    device = torch.device(config.device)
-    if device.type == "cuda" and not torch.cuda.is_available():
-        raise UserInputError(None, "--device cuda was asked for but no CUDA device is available")
     torch.manual_seed(config.seed)
     rng = np.random.default_rng(config.seed + 1000 * rank)
     out = Path(config.out)
     mcfg = ModelConfig.for_variant(config.variant, **config.model_overrides)
+    refuse_evaluation_sessions(config.sessions)
     scenes: list[Scene] = []
+    loaded: dict[Path, Scene] = {}  # a session named k times is sampled k times as often, loaded once
     for path in config.sessions:
-        try:
-            scenes.append(load_scene(path, every=config.every))
-        except ValueError as exc:
-            raise UserInputError(path, str(exc).split(": ", 1)[-1]) from None
-    model = RNRMapModel(mcfg).to(device)
+        key = Path(path).resolve()
+        if key not in loaded:
+            try:
+                loaded[key] = load_scene(path, every=config.every)
+            except ValueError as exc:
+                raise UserInputError(path, str(exc).split(": ", 1)[-1]) from None
+        scenes.append(loaded[key])
+    model = _initial_model(mcfg, config.init).to(device)
     opt = torch.optim.Adam(model.parameters(), lr=config.lr)
     start = 0
     state_path = out / STATE_FILE
@@ -118,7 +135,8 @@ def train_autoencoder(config: TrainConfig) -> TrainResult:
         opt.load_state_dict(state["opt"])
         start = int(state["step"])
         rng = np.random.default_rng(config.seed + 1000 * rank + start)
-    ddp = torch.nn.parallel.DistributedDataParallel(model) if world > 1 else model
+    ddp = (torch.nn.parallel.DistributedDataParallel(model, device_ids=[device] if device.type == "cuda" else None)
+           if world > 1 else model)
     sched = lambda s: config.lr * (0.1 + 0.9 * 0.5 * (1 + math.cos(math.pi * min(1.0, s / max(1, config.steps)))))  # noqa: E731
     log = _TrainLog(out, mcfg, rerun=config.rerun, resume_step=start) if rank == 0 else None
     t0 = time.perf_counter()
@@ -140,6 +158,7 @@ def train_autoencoder(config: TrainConfig) -> TrainResult:
     if rank == 0:
         save_checkpoint(model, out, {"steps": config.steps, "variant": config.variant, "final_loss": last["loss"],
                                      "sessions": [Path(p).name for p in config.sessions], "world_size": world,
+                                     "init": str(config.init) if config.init else None,
                                      "replica_checksums": checksums,
                                      "train_config": {k: str(v) for k, v in asdict(config).items() if k != "sessions"}})
         if log is not None:
@@ -149,10 +168,28 @@ def train_autoencoder(config: TrainConfig) -> TrainResult:
     return TrainResult(out, config.steps, float(last["loss"]), time.perf_counter() - t0, start)
 
 
+def _initial_model(mcfg: ModelConfig, init: Path | None) -> RNRMapModel:
+    """A fresh model, or the weights of `init` (same variant), widened to the run's widths if narrower."""
+    if init is None:
+        return RNRMapModel(mcfg)
+    from workbench.rnrmap.checkpoint import load_checkpoint
+    from workbench.rnrmap.widen import widen
+
+    base, _ = load_checkpoint(init, expect_variant=mcfg.variant)
+    try:
+        model = widen(base, mcfg.mlp_width, mcfg.render_width)
+    except ValueError as exc:
+        raise UserInputError(init, f"cannot start this run from it ({exc})") from None
+    if model.config != mcfg:
+        raise UserInputError(init, "its model config differs from this run's in more than the decoder widths")
+    model.train()
+    return model
+
+
 def _replica_checksums(model: torch.nn.Module, world: int) -> list[str]:
     """A fingerprint of every replica's weights (all equal when data-parallel training worked)."""
     flat = torch.cat([p.detach().double().flatten() for p in model.parameters()])
-    idx = torch.arange(1, flat.numel() + 1, dtype=torch.float64)
+    idx = torch.arange(1, flat.numel() + 1, dtype=torch.float64, device=flat.device)
     local = torch.stack([flat.sum(), (flat * idx).sum(), (flat * flat).sum()])
     if world > 1:
         gathered = [torch.zeros_like(local) for _ in range(world)]
@@ -201,8 +238,8 @@ class _TrainLog:
         if self._rec is not None:
             self._bridge.log_training_step(self._rec, step, stats)
             if rendered is not None:
-                pred = (rendered["rgb"][0].detach().permute(1, 2, 0).numpy() * 255).astype(np.uint8)
-                gt = (batch["tgt_rgb"][0].permute(1, 2, 0).numpy() * 255).astype(np.uint8)
+                pred = (rendered["rgb"][0].detach().permute(1, 2, 0).cpu().numpy() * 255).astype(np.uint8)
+                gt = (batch["tgt_rgb"][0].permute(1, 2, 0).cpu().numpy() * 255).astype(np.uint8)
                 self._bridge.log_training_sample(self._rec, step, gt, pred)
 
     def close(self) -> None:
