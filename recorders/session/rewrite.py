@@ -1,10 +1,18 @@
-"""Writing a new session from an old one plus new pose sources (the input is never modified in place)."""
+"""Writing a new session from an old one plus new pose sources (the input is never modified in place).
+
+The copy's metadata is the input's, with any record of the same name as a new one replaced (so a
+merge can rewrite the `rnrnav.session` header) and the per-topic counts of `rnrnav.recording`
+brought up to date for the topics that were added or replaced.
+"""
 
 from __future__ import annotations
 
+import json
 import os
+from collections import Counter
 from pathlib import Path
 
+import numpy as np
 from mcap.reader import make_reader
 from mcap.writer import CompressionType, Writer
 
@@ -23,12 +31,15 @@ def copy_with_poses(src: Path, dst: Path, poses: list[PoseSample], metadata: dic
     return copy_with(src, dst, extra, metadata, overwrite)
 
 
-def copy_with_odometry(src: Path, dst: Path, odometry: list[OdometrySample], metadata: dict[str, dict[str, str]] | None = None,
-                       overwrite: bool = False) -> Path:
-    """Every message of `src` with its /odom replaced by `odometry`."""
-    extra = [(topics.ODOM, topics.TYPES[topics.ODOM], o.stamp_ns,
-              codec.encode_odometry(o.stamp_ns, o.T_odom_base, o.linear_velocity, o.angular_velocity)) for o in odometry]
-    return copy_with(src, dst, extra, metadata, overwrite)
+def odometry_messages(odometry: list[OdometrySample]) -> list[tuple[str, str, int, bytes]]:
+    """/odom messages for `copy_with`'s `extra`."""
+    return [(topics.ODOM, topics.TYPES[topics.ODOM], o.stamp_ns,
+             codec.encode_odometry(o.stamp_ns, o.T_odom_base, o.linear_velocity, o.angular_velocity)) for o in odometry]
+
+
+def static_transform_message(stamp_ns: int, T_base_camera: np.ndarray) -> tuple[str, str, int, bytes]:
+    """A /tf_static message for `copy_with`'s `extra` (it replaces the session's camera mount)."""
+    return (topics.TF_STATIC, topics.TYPES[topics.TF_STATIC], stamp_ns, codec.encode_static_tf(stamp_ns, T_base_camera))
 
 
 def copy_with(src: Path, dst: Path, extra: list[tuple[str, str, int, bytes]], metadata: dict[str, dict[str, str]] | None,
@@ -57,9 +68,14 @@ def _copy_into(src: Path, tmp: Path, extra: list[tuple[str, str, int, bytes]],
         reader = make_reader(f_in)
         w = Writer(f_out, chunk_size=DEFAULT_CHUNK_BYTES, compression=CompressionType.ZSTD)
         w.start(profile="ros2", library="rnrnav")
-        for rec in reader.iter_metadata():
-            w.add_metadata(rec.name, dict(rec.metadata))
-        for name, data in (metadata or {}).items():
+        added = Counter(topic for topic, _, _, _ in extra)
+        pending = dict(metadata or {})
+        for rec in reader.iter_metadata():  # a replaced record keeps its place (the header stays first)
+            data = pending.pop(rec.name, None) or dict(rec.metadata)
+            if rec.name == topics.RECORDING_METADATA_NAME:
+                data = _recount(data, replaced, added)
+            w.add_metadata(rec.name, data)
+        for name, data in pending.items():
             w.add_metadata(name, data)
         schema_ids: dict[int, int] = {}
         channel_ids: dict[int, int] = {}
@@ -83,3 +99,16 @@ def _copy_into(src: Path, tmp: Path, extra: list[tuple[str, str, int, bytes]],
         w.finish()
         f_out.flush()
         os.fsync(f_out.fileno())
+
+
+def _recount(recording: dict[str, str], replaced: set[str], added: Counter[str]) -> dict[str, str]:
+    """`rnrnav.recording` with the counts of the replaced topics set to what the copy holds."""
+    try:
+        counts = json.loads(recording.get("counts", "{}"))
+    except ValueError:
+        return recording  # not ours to repair; the messages themselves are intact
+    if not isinstance(counts, dict):
+        return recording
+    for topic in replaced:
+        counts[topic] = added[topic]
+    return {**recording, "counts": json.dumps(counts, sort_keys=True)}

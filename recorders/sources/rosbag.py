@@ -290,6 +290,11 @@ class BagSource:
                     return T
         return np.eye(4)
 
+    def static_transform(self) -> np.ndarray:
+        """base_link -> colour frame from the bag's TF (identity when it has none), e.g. for `merge --mount-from`."""
+        with self._open() as reader:
+            return self._static_transform(reader)
+
     def info(self) -> SessionInfo:
         plan = self._plan
         robot = "jackal" if any(t.startswith("/jackal") for t in plan["types"]) else "unknown"
