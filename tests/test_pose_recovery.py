@@ -13,7 +13,7 @@ from recorders.poses import pose_graph
 from recorders.session import topics
 from recorders.session.reader import SessionReader
 from recorders.sources.text_formats import read_tum_trajectory
-from tests.conftest import SAMPLE
+from tests.conftest import SAMPLE, shared
 
 
 def ate_rmse(gt_path: Path, est_path: Path) -> tuple[float, int]:
@@ -88,3 +88,55 @@ def test_teddy_orb_and_colmap_accuracy(teddy_dir, tmp_path, cli):
     colmap_rmse, _ = ate_rmse(teddy_dir / "groundtruth.txt", tmp_path / "colmap.tum")
     assert colmap["colmap_images"] >= 20 and 0.9 < colmap["depth_scale"] < 1.2
     assert colmap_rmse < orb_rmse * 1.5  # refinement does not make things worse
+
+
+def _circle(n: int, radius_m: float = 2.0, rate_hz: float = 10.0):
+    """A base driving a circle at ~0.6 m/s: stamps (N,) and T_odom_base (N, 4, 4)."""
+    stamps = (np.arange(n) * 1e9 / rate_hz).astype(np.int64)
+    yaw = np.arange(n) * 0.03
+    T = np.array([geometry.pose_matrix(np.array([radius_m * np.sin(a), radius_m * (1 - np.cos(a)), 0.0]),
+                                       np.array([0, 0, np.sin(a / 2), np.cos(a / 2)])) for a in yaw])
+    return stamps, T
+
+
+def test_prior_check_keeps_consistent_odometry_and_rejects_another_robots():
+    from recorders.poses.prior_check import check_prior
+    from recorders.trajectory import Trajectory
+
+    mount = geometry.pose_matrix(np.array([0.1, 0, 0.5]), np.array([-0.5, 0.5, -0.5, 0.5]))
+    stamps, T_odom_base = _circle(80)
+    rng = np.random.default_rng(0)
+    camera = T_odom_base @ mount
+    camera[:, :3, 3] += rng.normal(0, 0.005, (len(camera), 3))  # visual noise
+    drifting = T_odom_base.copy()
+    drifting[:, :3, 3] *= 1.05  # 5 % scale error of the wheels: still the same motion
+    good = check_prior(stamps, camera, Trajectory(stamps, drifting), mount)
+    assert good.judged and good.agrees and good.disagreeing <= 1
+    handheld = np.array([geometry.pose_matrix(np.array([0.02 * np.sin(k / 5), 0.0, 0.01 * k / 10]),
+                                              np.array([0, np.sin(0.01 * k), 0, np.cos(0.01 * k)])) for k in range(80)])
+    bad = check_prior(stamps, handheld, Trajectory(stamps, T_odom_base), np.eye(4))
+    assert bad.judged and not bad.agrees
+    short = check_prior(stamps[:3], handheld[:3], Trajectory(stamps, T_odom_base), np.eye(4))
+    assert not short.judged and short.agrees  # too little to judge: kept
+
+
+def test_poses_drops_odometry_that_disagrees_with_the_camera(sample_session, tmp_path, cli):
+    """The complaint: the Jackal's odometry merged into handheld teddy became the prior (ATE 0.015 -> 0.34 m)."""
+    from tests.test_merge import MOUNT
+
+    bag = shared("bags/jackal_odom.bag")
+    merged = tmp_path / "merged.mcap"
+    assert cli("merge", sample_session, "--odom", bag, "--clock-offset", "1341841826", "--mount", *MOUNT,
+               "--out", merged)[0] == 0
+    code, text, err = cli("poses", merged, "--out", tmp_path / "with.mcap", "--json")
+    assert code == 0, err
+    r = json.loads(text)
+    assert r["odometry_prior"] == "dropped" and not r["prior_check"]["agrees"]
+    assert "dropped" in r["warnings"][0] and "warning: the wheel odometry was dropped" in err
+    code, text, _ = cli("poses", merged, "--no-odometry", "--out", tmp_path / "without.mcap", "--json")
+    assert code == 0 and json.loads(text)["odometry_prior"] == "disabled"
+    with_rmse, _ = ate_rmse(SAMPLE / "groundtruth.txt", tmp_path / "with.tum")
+    without_rmse, _ = ate_rmse(SAMPLE / "groundtruth.txt", tmp_path / "without.tum")
+    assert with_rmse < 0.05 and abs(with_rmse - without_rmse) < 1e-6
+    code, text, err = cli("poses", merged, "--out", tmp_path / "t.mcap")
+    assert code == 0 and "odometry prior dropped" in text

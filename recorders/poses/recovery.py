@@ -4,7 +4,10 @@ The world frame: with a robot (a /tf_static mount and wheel odometry) the start 
 pose on the robot at the odometry origin, so z is up and the floor is at z = 0; handheld data starts
 at the identity (the first camera frame). Wheel odometry, when present, is the motion prior of the
 tracker: the predicted pose for PnP is the last pose moved by the odometry increment (camera frame);
-it never replaces a visual estimate. Frames that cannot be tracked get no pose and are listed.
+it never replaces a visual estimate. The prior is then tested against the visual motion
+(prior_check.py); when they disagree (odometry of another robot, a wrong mount or clock offset) the
+session is tracked again without it, and the result says so. Frames that cannot be tracked get no
+pose and are listed.
 """
 
 from __future__ import annotations
@@ -22,6 +25,7 @@ from recorders import geometry
 from recorders.errors import UserInputError
 from recorders.messages import PoseSample
 from recorders.poses.orb_odometry import OrbConfig, OrbOdometry
+from recorders.poses.prior_check import PriorCheck, check_prior
 from recorders.session.reader import FrameConfig, SessionReader
 from recorders.session.rewrite import copy_with_poses
 
@@ -53,12 +57,17 @@ class PoseRecoveryResult:
     relocalised: int
     fps: float
     extra: dict[str, Any] = field(default_factory=dict)
+    odometry_prior: str = "none"  # none (no odometry), disabled (--no-odometry), used, dropped
+    prior_check: PriorCheck | None = None
+    warnings: list[str] = field(default_factory=list)
 
     def to_dict(self) -> dict[str, Any]:
         return {"out": str(self.out), "tum": str(self.tum), "method": self.method, "frames": self.frames,
                 "tracked": self.tracked, "tracked_fraction": self.tracked / max(1, self.frames),
                 "lost_frames": self.lost, "keyframes": self.keyframes, "loop_closures": self.loops,
-                "relocalisations": self.relocalised, "fps": round(self.fps, 2), **self.extra}
+                "relocalisations": self.relocalised, "fps": round(self.fps, 2), "odometry_prior": self.odometry_prior,
+                "prior_check": self.prior_check.to_dict() if self.prior_check else None,
+                "warnings": list(self.warnings), **self.extra}
 
     def write_metrics(self, path: str | Path) -> None:
         Path(path).write_text(json.dumps(self.to_dict(), indent=2) + "\n")
@@ -73,10 +82,11 @@ def write_tum(path: Path, stamps_ns: list[int], poses: list[np.ndarray]) -> Path
     return path
 
 
-def run_orb(reader: SessionReader, config: PoseRecoveryConfig) -> tuple[list[int], dict[int, np.ndarray], Any, float, int]:
+def run_orb(reader: SessionReader, config: PoseRecoveryConfig,
+            use_odometry: bool) -> tuple[list[int], dict[int, np.ndarray], Any, float, int]:
     """Track every RGB-D frame; returns (frame stamps, poses by frame index, track result, seconds, frames)."""
     T_base_camera = reader.static_transform()
-    odom_ok = config.use_odometry and reader.odometry() is not None
+    odom_ok = use_odometry and reader.odometry() is not None
     assoc_cfg = FrameConfig(pose_source="none")
     stamps: list[int] = []
     tracker: OrbOdometry | None = None
@@ -129,7 +139,21 @@ def recover_poses(config: PoseRecoveryConfig) -> PoseRecoveryResult:
         raise UserInputError(out, "already exists (pass --force to overwrite it)")
     tum = Path(config.tum_out) if config.tum_out else out.with_suffix(".tum")
     with SessionReader(config.session) as reader:
-        stamps, poses, track, spent, n = run_orb(reader, config)
+        odometry = reader.odometry() if config.use_odometry else None
+        prior = "used" if odometry is not None else ("disabled" if not config.use_odometry else "none")
+        stamps, poses, track, spent, n = run_orb(reader, config, prior == "used")
+        check, warnings = None, []
+        if prior == "used" and poses:
+            order = sorted(poses)
+            T_base_camera = reader.static_transform()
+            check = check_prior(np.array([stamps[i] for i in order]), np.array([poses[i] for i in order]), odometry,
+                                np.eye(4) if T_base_camera is None else T_base_camera)
+            if not check.agrees:
+                prior = "dropped"
+                warnings.append(f"the wheel odometry was dropped as motion prior: {check.describe()}; tracked again "
+                                "without it (is it this session's robot, mount and clock offset?)")
+                stamps, poses, track, spent2, n = run_orb(reader, config, False)
+                spent += spent2
         extra: dict[str, Any] = {}
         if config.method == "colmap":
             from recorders.poses.colmap_refine import refine_with_colmap
@@ -140,9 +164,9 @@ def recover_poses(config: PoseRecoveryConfig) -> PoseRecoveryResult:
         _log(config.rrd, config.method, poses, track.keyframes, reference)
     samples = [PoseSample(stamps[i], config.method, T) for i, T in poses.items()]
     stats = {"method": config.method, "tracked": str(len(poses)), "frames": str(n), "lost": str(len(track.lost)),
-             "loops": str(len(track.loops))}
+             "loops": str(len(track.loops)), "odometry_prior": prior}
     copy_with_poses(config.session, out, samples, {f"rnrnav.poses.{config.method}": stats}, config.overwrite)
     write_tum(tum, [s.stamp_ns for s in samples], [s.T_world_camera for s in samples])
     lost = sorted(set(range(n)) - set(poses))
     return PoseRecoveryResult(out, tum, config.method, n, len(poses), lost, len(track.keyframes), len(track.loops),
-                              len(track.relocalised), n / spent if spent > 0 else 0.0, extra)
+                              len(track.relocalised), n / spent if spent > 0 else 0.0, extra, prior, check, warnings)

@@ -3,21 +3,27 @@
 from __future__ import annotations
 
 import argparse
+import sys
 from pathlib import Path
 
 from rnrnav.output import print_result
 
 
 def register(sub: argparse._SubParsersAction) -> None:
-    p = sub.add_parser("poses", help="recover camera poses of a session (ORB RGB-D odometry, pycolmap refinement)")
-    p.add_argument("session", type=Path)
-    p.add_argument("--method", choices=("orb", "colmap"), default="orb")
+    p = sub.add_parser("poses", help="recover camera poses of a session (ORB RGB-D odometry, pycolmap refinement)",
+                       description="Recover camera poses of a session into a new session with /poses/<method> and a "
+                                   "TUM file. Wheel odometry is the motion prior unless it disagrees with the visual "
+                                   "motion (then it is dropped, with a warning).",
+                       formatter_class=argparse.ArgumentDefaultsHelpFormatter)
+    p.add_argument("session", type=Path, help="the session (.mcap); it is never modified")
+    p.add_argument("--method", choices=("orb", "colmap"), default="orb", help="orb, or orb refined with pycolmap")
     p.add_argument("--out", type=Path, required=True, help="the new session with /poses/<method> (input untouched)")
     p.add_argument("--tum", type=Path, help="TUM trajectory to write (default: OUT with .tum)")
     p.add_argument("--no-odometry", action="store_true", help="do not use wheel odometry as the motion prior")
-    p.add_argument("--rrd", type=Path, help="log the recovered trajectory, keyframes and ground truth to this .rrd")
-    p.add_argument("--force", action="store_true")
-    p.add_argument("--json", action="store_true")
+    p.add_argument("--rrd", type=Path, help="log the recovered trajectory (aligned to the ground truth), keyframes "
+                                            "and ground truth to this .rrd")
+    p.add_argument("--force", action="store_true", help="overwrite --out")
+    p.add_argument("--json", action="store_true", help="print the result as JSON")
     p.set_defaults(run=run)
 
 
@@ -27,5 +33,8 @@ def run(args: argparse.Namespace) -> int:
     r = recover_poses(PoseRecoveryConfig(args.session, args.out, args.method, args.tum, not args.no_odometry,
                                          overwrite=args.force, rrd=args.rrd))
     print_result(args.json, r.to_dict(), lambda: f"{r.method}: tracked {r.tracked} of {r.frames} frames ({len(r.lost)} "
-                 f"lost), {r.keyframes} keyframes, {r.loops} loop closures, {r.fps:.1f} frames/s; wrote {r.out} and {r.tum}")
+                 f"lost), {r.keyframes} keyframes, {r.loops} loop closures, {r.fps:.1f} frames/s, odometry prior "
+                 f"{r.odometry_prior}; wrote {r.out} and {r.tum}")
+    for warning in r.warnings:
+        print(f"warning: {warning}", file=sys.stderr)
     return 0
