@@ -172,3 +172,44 @@ def test_recover_skips_a_damaged_chunk_and_keeps_the_rest(small_session, tmp_pat
 def test_recover_refuses_to_overwrite_its_input(small_session):
     with pytest.raises(UserInputError, match="must differ"):
         recover_session(RecoverConfig(small_session, small_session, overwrite=True))
+
+
+def _unfinished(path: Path) -> Path:
+    """A live recording's .partial as a SIGKILL leaves it: complete chunks, no summary, no footer."""
+    src = small_source(0.5)
+    writer = SessionWriter(path, src.info(), chunk_bytes=16 * 1024)
+    for s in src.samples():
+        for one in (s if isinstance(s, tuple) else (s,)):
+            writer.write(one)
+    writer.flush()
+    return writer.abort(keep_partial=True)
+
+
+def test_inspect_names_an_unfinished_recording_and_recover(tmp_path, cli):
+    """The complaint: `inspect FILE.partial` printed MCAP internals instead of saying what to do."""
+    partial = _unfinished(tmp_path / "s.mcap")
+    code, out, err = cli("inspect", partial)
+    assert code == 2 and out == "" and len(err.strip().splitlines()) == 1
+    assert "unfinished recording" in err and f"rnrnav recover {partial} --out {tmp_path / 's.mcap'}" in err
+    assert "opcode" not in err and "length" not in err  # no MCAP internals
+
+
+def test_inspect_shows_a_recovered_file_and_what_was_lost(tmp_path, cli):
+    partial = _unfinished(tmp_path / "s.mcap")
+    code, text, _ = cli("recover", partial, "--out", tmp_path / "fixed.mcap")
+    assert code == 0 and "0 trailing bytes" not in text and "no partial record was discarded" in text
+    code, text, _ = cli("inspect", tmp_path / "fixed.mcap")
+    assert code == 0 and f"recovered by `rnrnav recover` from {partial}" in text
+    code, text, _ = cli("inspect", tmp_path / "fixed.mcap", "--json")
+    import json
+
+    rec = json.loads(text)["recovered"]
+    assert rec["from"] == str(partial) and rec["bytes_discarded"] == 0 and rec["had_footer"] is False
+    assert rec["chunks_kept"] > 1 and rec["messages_kept"] > 0
+    cut = tmp_path / "cut.mcap.partial"
+    cut.write_bytes(partial.read_bytes()[:-100])  # the kill came in the middle of a chunk
+    code, text, _ = cli("recover", cut, "--out", tmp_path / "fixed_cut.mcap")
+    assert code == 0 and "cut inside a record" in text
+    code, text, _ = cli("inspect", tmp_path / "fixed_cut.mcap", "--json")
+    assert json.loads(text)["recovered"]["bytes_discarded"] > 0
+    assert any("salvaged" in w for w in json.loads(text)["warnings"])

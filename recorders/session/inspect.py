@@ -12,6 +12,7 @@ import numpy as np
 from recorders.session import topics
 from recorders.session.associate import TUM_TOLERANCE_S, associate
 from recorders.session.reader import SessionReader
+from recorders.session.recover import RECOVERED_METADATA_NAME, describe_loss
 
 GAP_FACTOR = 2.5  # an interval longer than this many median periods is a gap
 
@@ -62,6 +63,10 @@ class InspectReport:
                       if rec.get("driver_missed_frames") is not None else "")
             lines.append(f"recording: {rec.get('dropped_frames', '?')} dropped frames{missed}, "
                          f"stopped by {rec.get('stopped_by') or 'end of input'}")
+        rec = d.get("recovered")
+        if rec:
+            lines.append(f"recovered by `rnrnav recover` from {rec['from']}: {rec['chunks_kept']} chunks kept; "
+                         f"{describe_loss(rec['had_footer'], rec['chunks_corrupt'], rec['bytes_discarded'])}")
         lines += [f"warning: {w}" for w in d["warnings"]]
         return "\n".join(lines)
 
@@ -90,12 +95,25 @@ def _nearest_dt_ms(a: np.ndarray, b: np.ndarray, tolerance_ns: int) -> dict[str,
             "max_dt_ms": float(dt.max() * 1e-6)}
 
 
+def _int(text: str | None) -> int:
+    return int(text) if text and text.isdigit() else 0
+
+
+def _recovered(meta: dict[str, str]) -> dict[str, Any]:
+    """The `rnrnav.recording.recovered` record, typed (older salvages lack had_footer: they were cut)."""
+    return {"from": meta.get("from", "?"), "chunks_kept": _int(meta.get("chunks_kept")),
+            "chunks_corrupt": _int(meta.get("chunks_corrupt")), "bytes_discarded": _int(meta.get("bytes_discarded")),
+            "had_footer": meta.get("had_footer") == "true", "messages_kept": _int(meta.get("messages_kept")) or None,
+            "stopped_because": meta.get("stopped_because") or None}
+
+
 def inspect_session(config: InspectConfig) -> InspectReport:
     """Counts, rates, gaps, sync quality and pose coverage of a session (or any finished MCAP)."""
     tol = int(round(config.tolerance_s * 1e9))
     with SessionReader(config.path, require_session=False) as reader:
         stamps = {t: reader.stamps(t) for t in reader.topic_types}
         recording = reader.metadata().get(topics.RECORDING_METADATA_NAME)
+        recovered = reader.metadata().get(RECOVERED_METADATA_NAME)
         info = reader.info
         pose_sources = reader.pose_sources()
     all_t = [s for s in stamps.values() if len(s)]
@@ -141,6 +159,11 @@ def inspect_session(config: InspectConfig) -> InspectReport:
         if recording.get("driver_missed_frames", "").isdigit():
             data["recording"]["driver_missed_frames"] = int(recording["driver_missed_frames"])
     w = data["warnings"]
+    if recovered:
+        data["recovered"] = _recovered(recovered)
+        if not data["recovered"]["had_footer"]:
+            w.append("salvaged from an unfinished recording: the end of the recording is missing, and so is "
+                     "its summary (dropped frames unknown)")
     if info is not None:
         for needed in (topics.COLOR, topics.DEPTH, topics.CAMERA_INFO):
             if needed not in stamps:

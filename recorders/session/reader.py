@@ -65,6 +65,10 @@ class SessionReader:
         if head != MCAP_MAGIC:
             self._file.close()
             raise UserInputError(self.path, "not an MCAP file (bad magic bytes)")
+        if not _ends_with_magic(self._file):
+            self.close()
+            raise UserInputError(self.path, f"is an unfinished recording (killed, or still being written: no MCAP "
+                                 f"footer); salvage it with `rnrnav recover {self.path} --out {_salvage_name(self.path)}`")
         self._file.seek(0)
         self._reader = SeekingReader(self._file, validate_crcs=True)
         try:
@@ -72,11 +76,11 @@ class SessionReader:
         except (McapError, EOFError, ValueError, OSError) as exc:
             self.close()
             raise UserInputError(self.path, f"MCAP is truncated or corrupt ({exc}); salvage it with "
-                                 f"`rnrnav recover {self.path} --out FIXED.mcap`") from None
+                                 f"`rnrnav recover {self.path} --out {_salvage_name(self.path)}`") from None
         if self.summary is None or self.summary.statistics is None:
             self.close()
             raise UserInputError(self.path, "MCAP has no summary (an unfinished recording?); salvage it with "
-                                 f"`rnrnav recover {self.path} --out FIXED.mcap`")
+                                 f"`rnrnav recover {self.path} --out {_salvage_name(self.path)}`")
         self.info = self._read_info(require_session)
         self._scan_cache: tuple[dict[str, np.ndarray], dict[str, list[tuple[int, Any]]]] | None = None
         self.topic_types = {ch.topic: self.summary.schemas[ch.schema_id].name
@@ -301,6 +305,22 @@ class SessionReader:
             odom = assoc.odom_poses[k]
         return Frame(k, int(assoc.color_stamps_ns[i]), int(assoc.depth_stamps_ns[j]), rgb, depth_m,
                      infos[n].K, pose, odom)
+
+
+def _ends_with_magic(f: Any) -> bool:
+    """A finished MCAP ends with the magic bytes after its footer; a killed or live recording does not."""
+    f.seek(0, 2)
+    if f.tell() < 2 * len(MCAP_MAGIC):
+        return False
+    f.seek(-len(MCAP_MAGIC), 2)
+    return f.read(len(MCAP_MAGIC)) == MCAP_MAGIC
+
+
+def _salvage_name(path: Path) -> str:
+    """Where `rnrnav recover` should write: NAME.mcap for NAME.mcap.partial, else NAME_recovered.mcap."""
+    if path.name.endswith(".partial"):
+        return str(path.with_name(path.name[: -len(".partial")]))
+    return str(path.with_name(path.stem + "_recovered.mcap"))
 
 
 def depth_to_metres(msg: Any, path: Path) -> np.ndarray:

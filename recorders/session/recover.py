@@ -25,6 +25,22 @@ from recorders.session.reader import MCAP_MAGIC
 from recorders.session.writer import DEFAULT_CHUNK_BYTES, temp_path
 
 
+RECOVERED_METADATA_NAME = topics.RECORDING_METADATA_NAME + ".recovered"
+
+
+def describe_loss(had_footer: bool, chunks_corrupt: int, bytes_discarded: int) -> str:
+    """What a salvage lost, in words that cannot read as a contradiction ("cut: 0 bytes discarded")."""
+    if had_footer:
+        state = "the file was finished (its summary is rebuilt)"
+    elif bytes_discarded == 0:
+        state = ("the file was cut between two records, so no partial record was discarded; what the recorder "
+                 "still held in memory (at most one chunk) never reached the file")
+    else:
+        state = f"the file was cut inside a record: its last {bytes_discarded} bytes (an incomplete chunk) were discarded"
+    damaged = f"; {chunks_corrupt} damaged chunks skipped" if chunks_corrupt else ""
+    return state + damaged
+
+
 @dataclass(frozen=True)
 class RecoverConfig:
     broken: Path
@@ -100,9 +116,11 @@ def _salvage_into(dst: Any, counting: _CountingFile, size: int, result: RecoverR
     last_good = _copy(StreamReader(counting, emit_chunks=True, validate_crcs=False, record_size_limit=size),
                       writer, result, counting)
     result.bytes_discarded = 0 if result.had_footer else size - last_good
-    writer.add_metadata(topics.RECORDING_METADATA_NAME + ".recovered", {
+    writer.add_metadata(RECOVERED_METADATA_NAME, {
         "from": str(broken), "chunks_kept": str(result.chunks_kept),
-        "chunks_corrupt": str(result.chunks_corrupt), "bytes_discarded": str(result.bytes_discarded)})
+        "chunks_corrupt": str(result.chunks_corrupt), "bytes_discarded": str(result.bytes_discarded),
+        "had_footer": str(result.had_footer).lower(), "messages_kept": str(result.messages_kept),
+        "stopped_because": result.stopped_because or ""})
     writer.finish()
     dst.flush()
     os.fsync(dst.fileno())

@@ -6,7 +6,7 @@ import argparse
 import sys
 from pathlib import Path
 
-from recorders.session.recover import RecoverConfig, recover_session
+from recorders.session.recover import RecoverConfig, describe_loss, recover_session
 from rnrnav.output import print_result
 
 
@@ -23,9 +23,9 @@ def register(sub: argparse._SubParsersAction) -> None:
 def run(args: argparse.Namespace) -> int:
     result = recover_session(RecoverConfig(args.broken, args.out, args.force))
     def text() -> str:
-        state = "was complete" if result.had_footer else f"was cut: {result.bytes_discarded} trailing bytes discarded"
+        state = describe_loss(result.had_footer, result.chunks_corrupt, result.bytes_discarded)
         lines = [f"recovered {result.messages_kept} messages from {result.chunks_kept} chunks into {result.path} "
-                 f"({state}; {result.chunks_corrupt} corrupt chunks skipped)"]
+                 f"({state})"]
         return "\n".join(lines + [f"  {topic}: {n}" for topic, n in sorted(result.messages_by_topic.items())])
 
     print_result(args.json, result.to_dict(), text)
