@@ -3,7 +3,8 @@
 The map is built from a uniform 10 % of the frames; *Seen* renders those frames, *Full* all frames
 (uniformly subsampled to at most `max_frames` each, to bound the time on a CPU; the counts used are
 reported). Metrics at the standardised resolution (fx = fy = 128): PSNR, SSIM, LPIPS (null without
-AlexNet weights on the machine).
+AlexNet weights on the machine). Beside the variants, in the same run, the baselines of
+`render_baselines` (mean-colour, nearest-seen). Poses are gravity-aligned as build-map aligns them.
 """
 
 from __future__ import annotations
@@ -17,11 +18,13 @@ from typing import Any
 import numpy as np
 import torch
 
+from analyses import render_baselines as baselines
 from analyses.image_metrics import ImageMetrics
 from analyses.render_report import summary_details, table_markdown, write_grid_png, write_metrics_json
 from recorders.errors import UserInputError
 from recorders.session.reader import SessionReader
-from workbench.mapping import map_from_frames, posed_frames, to_tensors
+from workbench.mapping import aligned, map_from_frames, posed_frames, session_alignment, to_tensors
+from workbench.progress import progress
 from workbench.rnrmap.checkpoint import load_checkpoint, shipped
 from workbench.rnrmap.config import VARIANTS
 from workbench.rnrmap.registration import MapFrame
@@ -37,6 +40,8 @@ class EvalRenderConfig:
     max_frames: int = 100  # per split
     pose_source: str = "auto"
     grid_rows: int = 4
+    gravity: str = "auto"
+    progress: bool = False
 
 
 @dataclass
@@ -63,9 +68,12 @@ def eval_render(config: EvalRenderConfig) -> EvalRenderResult:
         source = reader.resolve_pose_source(config.pose_source)
         if source is None:
             raise UserInputError(config.session, "has no poses to evaluate against")
-        frames = [(rgb, depth, K, T) for rgb, depth, K, T, _ in posed_frames(reader, source, 1)]
+        frames = [(rgb, depth, K, T) for rgb, depth, K, T, _ in
+                  progress(posed_frames(reader, source, 1), None, "read", config.progress)]
     if len(frames) < config.seen_every:
         raise UserInputError(config.session, f"has only {len(frames)} posed frames; need at least {config.seen_every}")
+    alignment = session_alignment(frames, config.gravity, config.session)
+    frames = aligned(frames, alignment)
     seen = list(range(0, len(frames), config.seen_every))
     splits = {"seen": _uniform(seen, config.max_frames), "full": _uniform(list(range(len(frames))), config.max_frames)}
     centre = np.mean([frames[i][3][:3, 3] for i in seen], axis=0)
@@ -76,14 +84,17 @@ def eval_render(config: EvalRenderConfig) -> EvalRenderResult:
     renders: dict[str, list[np.ndarray]] = {}
     timings: dict[str, float] = {}
     lpips_reason = None
+    n_renders = sum(len(v) for v in splits.values())
     for variant, (model, manifest) in models.items():
         frame = MapFrame.centred_on(float(centre[0]), float(centre[1]), model.config.grid)
         S, N, _ = map_from_frames(model, [frames[i] for i in seen], frame)
         results[variant] = {}
         t_r = time.perf_counter()
+        bar = progress(range(n_renders), n_renders, variant, config.progress)
         for split, idx in splits.items():
             metrics = ImageMetrics.create()
             for i in idx:
+                next(bar, None)
                 rgb, depth, K, T = frames[i]
                 _, _, Kt, Tt = to_tensors(rgb, depth, K, T)
                 pred = model.render(S[None], N[None], frame, Kt, Tt, rgb.shape[0], rgb.shape[1])["rgb"][0]
@@ -93,13 +104,41 @@ def eval_render(config: EvalRenderConfig) -> EvalRenderResult:
                     renders.setdefault(variant, []).append((pred * 255 + 0.5).astype(np.uint8))
             results[variant][split] = metrics.summary()
             lpips_reason = results[variant][split].get("lpips_reason")
-        timings[variant] = (time.perf_counter() - t_r) / sum(len(v) for v in splits.values())
+        timings[variant] = (time.perf_counter() - t_r) / n_renders
+    base_results = _baselines(frames, seen, splits, grid_idx, renders)
     frames_count = {k: len(v) for k, v in splits.items()}
     extra = {"session": str(config.session), "pose_source": source, "frames_total": len(frames),
+             "baselines": base_results, "gravity": {k: v for k, v in alignment.to_dict().items() if k != "T"},
              "map_frames": len(seen), "lpips_reason": lpips_reason, "details": summary_details(results),
              "checkpoints": {v: str(config.checkpoints.get(v, shipped(v))) for v in config.variants},
              "render_s_per_frame": timings}
     write_metrics_json(out / "metrics.json", results, frames_count, extra)
-    (out / "table.md").write_text(table_markdown(results, frames_count) + "\n")
+    (out / "table.md").write_text(table_markdown(results, frames_count, baselines=base_results) + "\n")
     write_grid_png(out / "renders.png", [frames[i][0] for i in grid_idx], renders)
     return EvalRenderResult(out, json.loads((out / "metrics.json").read_text()), time.perf_counter() - t0)
+
+
+def _baselines(frames: list[tuple], seen: list[int], splits: dict[str, list[int]], grid_idx: list[int],
+               renders: dict[str, list[np.ndarray]]) -> dict[str, dict[str, dict]]:
+    """Metrics of render_baselines.BASELINES on the same splits; their grid renders go into `renders`."""
+    colour = baselines.mean_colour([frames[i][0] for i in seen])
+    seen_poses = [(i, frames[i][3]) for i in seen]
+    out: dict[str, dict[str, dict]] = {name: {} for name in baselines.BASELINES}
+    for split, idx in splits.items():
+        scores = {name: ImageMetrics.create() for name in baselines.BASELINES}
+        for i in idx:
+            rgb, depth, K, T = frames[i]
+            h, w = rgb.shape[:2]
+            gt = rgb.astype(np.float32) / 255.0
+            src = baselines.nearest(T, seen_poses, exclude=i)
+            s_rgb, s_depth, s_K, s_T = frames[src]
+            preds = {"mean-colour": baselines.constant_image(colour, h, w),
+                     "nearest-seen": baselines.reproject(s_rgb, s_depth, s_K, s_T, K, T, h, w, colour)}
+            for name, pred in preds.items():
+                scores[name].add(pred, gt)
+                if split == "full" and i in grid_idx:
+                    renders.setdefault(name, []).append((pred * 255 + 0.5).astype(np.uint8))
+        for name in baselines.BASELINES:
+            summary = scores[name].summary()
+            out[name][split] = {k: summary.get(k) for k in ("psnr", "ssim", "lpips")}
+    return out

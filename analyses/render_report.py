@@ -16,15 +16,13 @@ from typing import Any, Mapping, Sequence
 import cv2
 import numpy as np
 
+from workbench.rnrmap.config import VARIANT_TABLE
+
 # Table I's rows in order: (key, label, uses the weight term, uses positional encoding).
-VARIANTS: tuple[tuple[str, str, bool, bool], ...] = (
-    ("rnrmap", "RNR-Map", False, False),
-    ("weight", "+Weight", True, False),
-    ("pe", "+PE", False, True),
-    ("rnrmap++", "RNR-Map++", True, True),
-)
-VARIANT_KEYS = tuple(v[0] for v in VARIANTS)
-VARIANT_LABELS = {v[0]: v[1] for v in VARIANTS}
+VARIANTS: tuple[tuple[str, str, bool, bool], ...] = tuple((k, *v) for k, v in VARIANT_TABLE.items())
+VARIANT_KEYS = tuple(VARIANT_TABLE)
+BASELINE_LABELS = {"mean-colour": "Mean colour", "nearest-seen": "Nearest Seen (reprojected)"}
+VARIANT_LABELS = {**{k: v[0] for k, v in VARIANT_TABLE.items()}, **BASELINE_LABELS}
 SPLITS = ("seen", "full")
 METRICS = ("psnr", "ssim", "lpips")
 DECIMALS = {"psnr": 2, "ssim": 3, "lpips": 3}
@@ -136,6 +134,7 @@ def table_markdown(
     variants: Mapping[str, Mapping[str, Mapping[str, Any]]],
     frames: Mapping[str, int],
     paper: bool = True,
+    baselines: Mapping[str, Mapping[str, Mapping[str, Any]]] | None = None,
 ) -> str:
     """Table I as Markdown: one row per variant in the paper's order, Weight / PE check marks, then
     PSNR / SSIM / LPIPS for Seen and Full ('n/a' where null); optionally the paper's figures below."""
@@ -149,6 +148,10 @@ def table_markdown(
     for key, label, weight, pe in VARIANTS:
         splits = variants.get(key, {})
         cells = [label, "✓" if weight else "", "✓" if pe else ""]
+        cells += [_fmt(_metric(splits.get(s), m), m) for s in SPLITS for m in METRICS]
+        lines.append("| " + " | ".join(cells) + " |")
+    for key, splits in (baselines or {}).items():
+        cells = [f"*{BASELINE_LABELS.get(key, key)}* (baseline)", "", ""]
         cells += [_fmt(_metric(splits.get(s), m), m) for s in SPLITS for m in METRICS]
         lines.append("| " + " | ".join(cells) + " |")
     counts = ", ".join(f"{s.capitalize()} = {int(frames[s])} frames" for s in SPLITS if s in frames)

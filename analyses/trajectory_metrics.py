@@ -14,6 +14,7 @@ from typing import Any
 
 import numpy as np
 
+from recorders.alignment import DegenerateAlignmentError, umeyama  # noqa: F401 - part of this API
 from recorders.trajectory import Trajectory
 
 ALIGNMENTS = ("se3", "sim3", "none")
@@ -23,10 +24,6 @@ _EULER_EPS = np.finfo(float).eps * 4.0  # evo's transformations._EPS, for the gi
 
 class NoAssociationError(ValueError):
     """No pose of one trajectory has a partner in the other within the time tolerance."""
-
-
-class DegenerateAlignmentError(ValueError):
-    """Too few or collinear positions to determine a rotation."""
 
 
 @dataclass(frozen=True)
@@ -101,32 +98,6 @@ def associate_poses(ref: Trajectory, est: Trajectory, max_diff_s: float = 0.01,
 
 
 # --- alignment ----------------------------------------------------------------------------------
-
-def umeyama(src: np.ndarray, dst: np.ndarray, with_scale: bool = False) -> tuple[np.ndarray, np.ndarray, float]:
-    """Least-squares (R, t, s) with dst ~ s * R @ src + t (Umeyama, PAMI 1991; evo's
-    geometry.umeyama_alignment). src, dst: (N, D) points, usually D = 3; R (D, D) proper rotation."""
-    x = np.asarray(src, dtype=np.float64)
-    y = np.asarray(dst, dtype=np.float64)
-    if x.shape != y.shape or x.ndim != 2:
-        raise ValueError(f"src and dst must be (N, D) of the same shape, got {x.shape} and {y.shape}")
-    n, m = x.shape
-    mean_x, mean_y = x.mean(axis=0), y.mean(axis=0)
-    xc, yc = x - mean_x, y - mean_y
-    sigma_x = float(np.sum(xc**2)) / n  # eq. 36
-    cov = yc.T @ xc / n  # eq. 38
-    u, d, vt = np.linalg.svd(cov)
-    if np.count_nonzero(d > np.finfo(d.dtype).eps) < m - 1:
-        raise DegenerateAlignmentError(
-            f"degenerate point sets ({n} positions, covariance rank {np.count_nonzero(d > np.finfo(d.dtype).eps)} "
-            f"< {m - 1}): cannot align; too few poses or all on a line")
-    s_mat = np.eye(m)
-    if np.linalg.det(u) * np.linalg.det(vt) < 0.0:  # eq. 43: a rotation, never a reflection
-        s_mat[m - 1, m - 1] = -1.0
-    r = u @ s_mat @ vt  # eq. 40
-    scale = float(np.trace(np.diag(d) @ s_mat) / sigma_x) if with_scale else 1.0  # eq. 42
-    t = mean_y - scale * (r @ mean_x)  # eq. 41
-    return r, t, scale
-
 
 def project_to_ground_plane(poses: np.ndarray) -> np.ndarray:
     """(N, 4, 4) -> (N, 4, 4) with z = 0 and the rotation reduced to its yaw about z, as evo's

@@ -72,10 +72,11 @@ def test_checkpoint_errors_are_clear(checkpoints, tmp_path, cli, session):
 def test_build_map_then_render(checkpoints, session, tmp_path, cli):
     out = tmp_path / "syn.rnrmap"
     code, text, err = cli("build-map", session, "--model", checkpoints["rnrmap++"], "--every", "5", "--out", out,
-                          "--rrd", tmp_path / "map.rrd")
+                          "--rrd", tmp_path / "map.rrd", "--json")
     assert code == 0, err
     result = json.loads(text)
     assert result["frames"] == 19 and result["cells_observed"] > 20  # 91 frames, every 5th
+    assert result["gravity"]["method"] == "level" and 0 <= result["points_outside_share"] < 0.01
     rnr = RNRMap.load(out)
     assert rnr.M.shape == (8, 128, 128) and rnr.info["pose_source"] == "ground_truth" and rnr.info["variant"] == "rnrmap++"
     assert (rnr.occupancy == OCC_OCCUPIED).any() and (rnr.occupancy == OCC_FREE).any()
@@ -83,11 +84,52 @@ def test_build_map_then_render(checkpoints, session, tmp_path, cli):
     img = tmp_path / "view.png"
     pose = ["5.0", "4.0", "0.5", "-0.5", "0.5", "-0.5", "0.5"]  # optical z along world +x
     code, _, err = cli("render", out, "--pose", *pose, "--model", checkpoints["rnrmap++"], "--size", "160x120",
-                       "--intrinsics", "131", "131", "79.5", "59.5", "--out", img)
+                       "--intrinsics", "131,131,79.5,59.5", "--out", img)
     assert code == 0, err
     assert cv2.imread(str(img)).shape == (120, 160, 3)
-    code, _, err = cli("render", out, "--pose", *pose, "--model", checkpoints["pe"], "--out", img)
+    code, _, err = cli("render", out, "--pose", *pose, "--model", checkpoints["pe"], "--out", tmp_path / "other.png")
     assert code == 2 and "did not build the map" in err  # a map from another model
+    code, _, err = cli("render", out, "--pose", *pose, "--model", checkpoints["rnrmap++"], "--out", img)
+    assert code == 2 and "already exists" in err  # like every other command: no silent overwrite
+
+
+def test_render_defaults_to_the_session_camera_and_renders_session_frames(checkpoints, session, tmp_path, cli):
+    out = tmp_path / "syn.rnrmap"
+    assert cli("build-map", session, "--model", checkpoints["rnrmap++"], "--every", "5", "--out", out)[0] == 0
+    big, small = tmp_path / "big.png", tmp_path / "small.png"
+    ckpt = ["--model", checkpoints["rnrmap++"]]
+    assert cli("render", out, "--frame", "10", *ckpt, "--out", big)[0] == 0
+    assert cli("render", out, "--frame", "10", *ckpt, "--size", "80x60", "--out", small)[0] == 0
+    a, b = cv2.imread(str(big)), cv2.imread(str(small))
+    assert a.shape == (120, 160, 3) and b.shape == (60, 80, 3)  # the session's own 160x120 camera by default
+    # the same view, smaller (not a zoomed quarter): the big render shrunk matches the small one
+    diff = np.abs(cv2.resize(a, (80, 60), interpolation=cv2.INTER_AREA).astype(float) - b.astype(float)).mean()
+    assert diff < 12, diff
+    code, _, err = cli("render", out, "--frame", "100000", *ckpt, "--out", tmp_path / "x.png")
+    assert code == 2 and "posed RGB-D frames" in err
+
+
+@pytest.mark.parametrize("args, message", [
+    (["--size", "0x0"], "8 to 4096"), (["--size", "640"], "WIDTHxHEIGHT"), (["--size", "8000x6000"], "8 to 4096"),
+    (["--size", "4000x3000", "--intrinsics", "525,525,2000,1500"], "rays"),
+    (["--intrinsics", "1,2,3"], "FX,FY,CX,CY")])
+def test_render_refuses_bad_cameras_in_one_line(checkpoints, session, tmp_path, cli, args, message):
+    out = tmp_path / "syn.rnrmap"
+    assert cli("build-map", session, "--model", checkpoints["rnrmap++"], "--every", "9", "--out", out)[0] == 0
+    code, _, err = cli("render", out, "--frame", "0", "--model", checkpoints["rnrmap++"], *args, "--out", tmp_path / "v.png")
+    assert code == 2 and message in err and len(err.strip().splitlines()) <= 2, err
+    assert not (tmp_path / "v.png").exists()
+
+
+def test_render_refuses_a_zero_quaternion_and_warns_far_from_the_map(checkpoints, session, tmp_path, cli):
+    out = tmp_path / "syn.rnrmap"
+    assert cli("build-map", session, "--model", checkpoints["rnrmap++"], "--every", "9", "--out", out)[0] == 0
+    ckpt = ["--model", checkpoints["rnrmap++"]]
+    code, _, err = cli("render", out, "--pose", "1", "1", "0.5", "0", "0", "0", "0", *ckpt, "--out", tmp_path / "z.png")
+    assert code == 2 and "zero quaternion" in err and len(err.strip().splitlines()) == 1
+    code, _, err = cli("render", out, "--pose", "500", "0", "0.5", "-0.5", "0.5", "-0.5", "0.5", *ckpt,
+                       "--out", tmp_path / "far.png")
+    assert code == 0 and "from the nearest mapped cell" in err
 
 
 def test_eval_render_writes_the_table(checkpoints, session, tmp_path, cli):
@@ -101,7 +143,12 @@ def test_eval_render_writes_the_table(checkpoints, session, tmp_path, cli):
         for split in v.values():
             assert set(split) == {"psnr", "ssim", "lpips"} and 0 < split["psnr"] < 60 and 0 < split["ssim"] <= 1
     assert metrics["frames"] == {"seen": 3, "full": 3}
-    assert "RNR-Map++" in (tmp_path / "eval" / "table.md").read_text()
+    for name in ("mean-colour", "nearest-seen"):  # the baselines, measured in the same run
+        for split in ("seen", "full"):
+            assert set(metrics["baselines"][name][split]) == {"psnr", "ssim", "lpips"}
+    assert metrics["baselines"]["nearest-seen"]["full"]["psnr"] > metrics["baselines"]["mean-colour"]["full"]["psnr"]
+    table = (tmp_path / "eval" / "table.md").read_text()
+    assert "RNR-Map++" in table and "Mean colour" in table and "Nearest Seen" in table
     assert (tmp_path / "eval" / "renders.png").exists()
 
 

@@ -23,7 +23,7 @@ def test_shipped_checkpoint_loads_and_is_small(variant):
 
 
 def test_build_map_and_eval_render_with_the_shipped_models(sample_session, tmp_path, cli):
-    code, text, err = cli("build-map", sample_session, "--every", "3", "--out", tmp_path / "s.rnrmap")
+    code, text, err = cli("build-map", sample_session, "--every", "3", "--out", tmp_path / "s.rnrmap", "--json")
     assert code == 0, err
     assert json.loads(text)["frames"] == 12
     code, _, err = cli("eval-render", sample_session, "--out", tmp_path / "eval", "--max-frames", "3")

@@ -11,9 +11,13 @@ import numpy as np
 import torch
 
 from recorders.errors import UserInputError
+from recorders.session import topics
 from recorders.session.reader import FrameConfig, SessionReader
+from workbench.progress import progress
+from recorders.pinhole import backproject
 from workbench.rnrmap.camera import standardize
 from workbench.rnrmap.checkpoint import load_checkpoint, model_hash, shipped
+from workbench.rnrmap.gravity import GravityAlignment, alignment_for
 from workbench.rnrmap.mapfile import OCC_FREE, OCC_OCCUPIED, RNRMap
 from workbench.rnrmap.model import RNRMapModel
 from workbench.rnrmap.registration import MapFrame, normalized
@@ -31,6 +35,8 @@ class BuildMapConfig:
     pose_source: str = "auto"
     rrd: Path | None = None
     overwrite: bool = False
+    gravity: str = "auto"  # "auto": estimate the z-up, floor-at-0 world; "keep": the pose source is that already
+    progress: bool = False
 
 
 @dataclass
@@ -40,10 +46,20 @@ class BuildMapResult:
     cells_observed: int
     wall_s: float
     ms_per_frame: float
+    gravity: dict[str, Any]
+    points_outside_share: float  # depth points that fell outside the map's extent (dropped from M and occupancy)
 
     def to_dict(self) -> dict[str, Any]:
         return {"path": str(self.path), "frames": self.frames, "cells_observed": self.cells_observed,
-                "wall_s": round(self.wall_s, 3), "ms_per_frame": round(self.ms_per_frame, 2)}
+                "wall_s": round(self.wall_s, 3), "ms_per_frame": round(self.ms_per_frame, 2),
+                "gravity": {k: v for k, v in self.gravity.items() if k != "T"},
+                "points_outside_share": round(self.points_outside_share, 4)}
+
+    def warnings(self) -> list[str]:
+        if self.points_outside_share > 0.01:
+            return [f"{100 * self.points_outside_share:.1f} % of the depth points lie outside the map's "
+                    f"extent and are not in it"]
+        return []
 
 
 def load_model(model: Path | None, variant: str = "rnrmap++") -> tuple[RNRMapModel, dict[str, Any]]:
@@ -51,10 +67,22 @@ def load_model(model: Path | None, variant: str = "rnrmap++") -> tuple[RNRMapMod
 
 
 def posed_frames(reader: SessionReader, pose_source: str, every: int):
-    """Standardised (rgb, depth, K, T) of every `every`-th frame that has a pose."""
+    """Standardised (rgb, depth, K, T) of every `every`-th frame that has a pose (T in the source's frame)."""
     for f in reader.frames(FrameConfig(pose_source=pose_source, require_pose=True, every=every)):
         rgb, depth, K = standardize(f.color, f.depth_m, f.K)
         yield rgb, depth, K, f.T_world_camera, f
+
+
+def session_alignment(frames: list[tuple], mode: str, session: Path) -> GravityAlignment:
+    """The gravity alignment of standardised frames (rgb, depth, K, T in the source's frame)."""
+    step = max(1, len(frames) // 60)  # 60 frames are plenty to find the floor
+    Ts = np.array([f[3] for f in frames[::step]])
+    pts = np.concatenate([world_points(f[1], f[2], f[3], stride=4) for f in frames[::step]])
+    return alignment_for(Ts, pts, mode, session)
+
+
+def aligned(frames: list[tuple], alignment: GravityAlignment) -> list[tuple]:
+    return [(rgb, depth, K, alignment.apply(T)) for rgb, depth, K, T in frames]
 
 
 def to_tensors(rgb: np.ndarray, depth: np.ndarray, K: np.ndarray, T: np.ndarray) -> tuple[torch.Tensor, ...]:
@@ -63,13 +91,14 @@ def to_tensors(rgb: np.ndarray, depth: np.ndarray, K: np.ndarray, T: np.ndarray)
 
 
 @torch.no_grad()
-def map_from_frames(model: RNRMapModel, frames: list[tuple], frame: MapFrame) -> tuple[torch.Tensor, torch.Tensor, float]:
+def map_from_frames(model: RNRMapModel, frames: list[tuple], frame: MapFrame, show_progress: bool = False
+                    ) -> tuple[torch.Tensor, torch.Tensor, float]:
     """Fuse F_reg of each frame into the global map; returns S (D, U, V), N (U, V), seconds spent in F_reg."""
     g = model.config.grid
     S = torch.zeros(model.config.latent_dim, g.size_u, g.size_v)
     N = torch.zeros(g.size_u, g.size_v)
     spent = 0.0
-    for rgb, depth, K, T in frames:
+    for rgb, depth, K, T in progress(frames, len(frames), "map", show_progress):
         t0 = time.perf_counter()
         s, n = model.local_maps(*to_tensors(rgb, depth, K, T), frame)
         spent += time.perf_counter() - t0
@@ -98,14 +127,19 @@ def occupancy_from_points(points: np.ndarray, frame: MapFrame, resolution_m: flo
     return occ, (frame.origin_x, frame.origin_y)
 
 
-def _world_points(depth_m: np.ndarray, K: np.ndarray, T: np.ndarray, stride: int = 4) -> np.ndarray:
-    d = depth_m[::stride, ::stride]
-    v, u = np.mgrid[0 : depth_m.shape[0] : stride, 0 : depth_m.shape[1] : stride]
-    ok = d > 0
-    x = (u[ok] - K[0, 2]) / K[0, 0] * d[ok]
-    y = (v[ok] - K[1, 2]) / K[1, 1] * d[ok]
-    pts = np.stack([x, y, d[ok]], axis=1)
-    return pts @ T[:3, :3].T + T[:3, 3]
+def world_points(depth_m: np.ndarray, K: np.ndarray, T: np.ndarray, stride: int = 4) -> np.ndarray:
+    """(P, 3) world points of every `stride`-th valid depth pixel."""
+    return backproject(depth_m[::stride, ::stride], K, T, stride)
+
+
+def outside_share(points: np.ndarray, frame: MapFrame) -> float:
+    """Share of points whose cell lies outside the grid."""
+    if len(points) == 0:
+        return 0.0
+    g = frame.grid
+    u = np.floor((points[:, 0] - frame.origin_x) / g.cell_m)
+    v = np.floor((points[:, 1] - frame.origin_y) / g.cell_m)
+    return float(((u < 0) | (u >= g.size_u) | (v < 0) | (v >= g.size_v)).mean())
 
 
 def build_map(config: BuildMapConfig) -> BuildMapResult:
@@ -117,23 +151,30 @@ def build_map(config: BuildMapConfig) -> BuildMapResult:
     model, manifest = load_model(config.model)
     t0 = time.perf_counter()
     with SessionReader(config.session) as reader:
+        if not all(reader.topic_counts.get(t, 0) for t in (topics.COLOR, topics.DEPTH)):
+            raise UserInputError(config.session, "has no camera frames (an odometry-only session): nothing to map")
         source = reader.resolve_pose_source(config.pose_source)
         if source is None:
             raise UserInputError(config.session, "has no poses: recover them first (`rnrnav poses`)")
-        frames, points, cams = [], [], []
-        for rgb, depth, K, T, f in posed_frames(reader, source, config.every):
+        frames, camera = [], None
+        for rgb, depth, K, T, f in progress(posed_frames(reader, source, config.every), None, "read", config.progress):
             frames.append((rgb, depth, K, T))
-            points.append(_world_points(f.depth_m, f.K, f.T_world_camera))
-            cams.append(T[:3, 3])
+            camera = camera or {"K": np.asarray(f.K).tolist(), "width": int(f.depth_m.shape[1]),
+                                "height": int(f.depth_m.shape[0])}
     if not frames:
         raise UserInputError(config.session, f"no RGB-D frames with a {source!r} pose")
+    alignment = session_alignment(frames, config.gravity, config.session)
+    frames = aligned(frames, alignment)
+    points = np.concatenate([world_points(depth, K, T) for _, depth, K, T in frames])
+    cams = [T[:3, 3] for *_, T in frames]
     centre = np.mean(cams, axis=0)
     frame = MapFrame.centred_on(float(centre[0]), float(centre[1]), model.config.grid)
-    S, N, spent = map_from_frames(model, frames, frame)
-    occ, occ_origin = occupancy_from_points(np.concatenate(points), frame)
+    S, N, spent = map_from_frames(model, frames, frame, config.progress)
+    occ, occ_origin = occupancy_from_points(points, frame)
     rnr = RNRMap(normalized(S, N), N, frame, torch.from_numpy(occ), occ_origin, OCC_RESOLUTION_M, {
         "variant": model.config.variant, "model_sha256": model_hash(manifest), "model_config": model.config.to_json(),
-        "pose_source": source, "session": str(config.session), "frames": len(frames), "every": config.every})
+        "pose_source": source, "session": str(config.session), "frames": len(frames), "every": config.every,
+        "gravity": alignment.to_dict(), "camera": camera, "session_path": str(Path(config.session).resolve())})
     rnr.save(out)
     if config.rrd is not None:
         from recorders import rerun_bridge
@@ -143,7 +184,8 @@ def build_map(config: BuildMapConfig) -> BuildMapResult:
                              (frame.origin_x, frame.origin_y), OCC_RESOLUTION_M)
         rerun_bridge.log_trajectory(rec, source, np.array(cams))
         rerun_bridge.close(rec)
-    return BuildMapResult(out, len(frames), int((N > 0).sum()), time.perf_counter() - t0, 1000 * spent / len(frames))
+    return BuildMapResult(out, len(frames), int((N > 0).sum()), time.perf_counter() - t0, 1000 * spent / len(frames),
+                          alignment.to_dict(), outside_share(points, frame))
 
 
 def pca_rgb(M: torch.Tensor, N: torch.Tensor) -> np.ndarray:

@@ -14,26 +14,14 @@ from functools import lru_cache
 
 import numpy as np
 
+from recorders.pinhole import KINECT_V1_COLOR, intrinsics_matrix, ray_grid
+
 WIDTH, HEIGHT = 640, 480  # both Kinect v1 streams at FREENECT_RESOLUTION_MEDIUM
 RAW_INVALID = 2047  # 11-bit disparity: no reading
 # depth_m = 1 / (raw * A + B) (N. Burrus, Kinect calibration, OpenKinect wiki)
 DISPARITY_A = -0.0030711016
 DISPARITY_B = 3.3309495161
 MIN_DEPTH_M, MAX_DEPTH_M = 0.3, 10.0
-
-
-def intrinsics_matrix(fx: float, fy: float, cx: float, cy: float) -> np.ndarray:
-    return np.array([[fx, 0.0, cx], [0.0, fy, cy], [0.0, 0.0, 1.0]])
-
-
-def scaled_intrinsics(K: np.ndarray, factor: float) -> np.ndarray:
-    """Intrinsics of the image resized by `factor` (pixel centres at integer coordinates)."""
-    out = K.astype(np.float64).copy()
-    out[0, 0] *= factor
-    out[1, 1] *= factor
-    out[0, 2] = (K[0, 2] + 0.5) * factor - 0.5
-    out[1, 2] = (K[1, 2] + 0.5) * factor - 0.5
-    return out
 
 
 @dataclass(frozen=True)
@@ -43,10 +31,10 @@ class KinectCalibration:
     `ir_to_color_m` is where the colour camera's centre lies in the IR camera's optical frame:
     the colour camera sits 2.5 cm to the IR camera's right (+x)."""
 
-    color_fx: float = 525.0
-    color_fy: float = 525.0
-    color_cx: float = 319.5
-    color_cy: float = 239.5
+    color_fx: float = KINECT_V1_COLOR[0]
+    color_fy: float = KINECT_V1_COLOR[1]
+    color_cx: float = KINECT_V1_COLOR[2]
+    color_cy: float = KINECT_V1_COLOR[3]
     ir_fx: float = 575.8
     ir_fy: float = 575.8
     ir_cx: float = 314.5
@@ -87,9 +75,8 @@ def m_to_disparity(depth_m: np.ndarray) -> np.ndarray:
 @lru_cache(maxsize=8)
 def _ray_grid(fx: float, fy: float, cx: float, cy: float, h: int, w: int) -> tuple[np.ndarray, np.ndarray]:
     """Per-pixel x/z and y/z of a pinhole camera, flattened (float32): reused every frame."""
-    xs = ((np.arange(w, dtype=np.float32) - np.float32(cx)) / np.float32(fx))
-    ys = ((np.arange(h, dtype=np.float32) - np.float32(cy)) / np.float32(fy))
-    return np.tile(xs, h), np.repeat(ys, w)
+    rays = ray_grid(intrinsics_matrix(fx, fy, cx, cy), h, w).astype(np.float32)
+    return rays[..., 0].ravel(), rays[..., 1].ravel()
 
 
 def reproject_depth(depth_m: np.ndarray, K_src: np.ndarray, K_dst: np.ndarray, dst_centre_in_src: np.ndarray,

@@ -6,7 +6,8 @@ from __future__ import annotations
 import cv2
 import numpy as np
 
-from recorders.kinect.calibration import HEIGHT, WIDTH, KinectCalibration, register_disparity, scaled_intrinsics
+from recorders.kinect.calibration import HEIGHT, WIDTH, KinectCalibration, register_disparity
+from recorders.pinhole import scale_intrinsics
 from recorders.messages import CameraSample, ColorSample, DepthSample, Sample, StaticTransformSample
 from recorders.session.info import SessionInfo
 
@@ -63,7 +64,7 @@ class KinectFrames:
 
     def camera(self, stamp_ns: int) -> CameraSample:
         w, h = self.resolution
-        return CameraSample(stamp_ns, scaled_intrinsics(self.calibration.K_color, 1.0 / self.factor), w, h)
+        return CameraSample(stamp_ns, scale_intrinsics(self.calibration.K_color, 1.0 / self.factor), w, h)
 
     def color(self, stamp_ns: int, rgb: np.ndarray) -> tuple[Sample, ...]:
         return (self.camera(stamp_ns), ColorSample(stamp_ns, rgb=downscale_color(rgb, self.factor)))

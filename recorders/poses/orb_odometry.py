@@ -13,6 +13,7 @@ import cv2
 import numpy as np
 
 from recorders import geometry
+from recorders.pinhole import unproject
 from recorders.poses import pose_graph
 
 
@@ -89,7 +90,7 @@ class OrbOdometry:
         iu = np.clip(np.round(uv[:, 0]).astype(int), 0, depth.shape[1] - 1)
         iv = np.clip(np.round(uv[:, 1]).astype(int), 0, depth.shape[0] - 1)
         z = depth[iv, iu].astype(np.float64)
-        pts = np.stack([(uv[:, 0] - K[0, 2]) / K[0, 0] * z, (uv[:, 1] - K[1, 2]) / K[1, 1] * z, z], axis=1)
+        pts = unproject(uv, z, K)
         return uv, desc, pts
 
     def _valid(self, pts: np.ndarray) -> np.ndarray:

@@ -13,6 +13,7 @@ from dataclasses import dataclass
 import cv2
 import numpy as np
 
+from recorders.pinhole import KINECT_V1_COLOR, KINECT_V1_SIZE, intrinsics_matrix, scale_intrinsics
 from recorders.sim.renderer import Intrinsics
 
 
@@ -20,10 +21,10 @@ from recorders.sim.renderer import Intrinsics
 class KinectConfig:
     width: int = 640
     height: int = 480
-    fx: float = 525.0  # at 640x480; scaled with the resolution
-    fy: float = 525.0
-    cx: float = 319.5
-    cy: float = 239.5
+    fx: float = KINECT_V1_COLOR[0]  # at 640x480; scaled with the resolution
+    fy: float = KINECT_V1_COLOR[1]
+    cx: float = KINECT_V1_COLOR[2]
+    cy: float = KINECT_V1_COLOR[3]
     min_depth_m: float = 0.5
     max_depth_m: float = 4.5
     depth_noise_k: float = 1.4e-3  # sigma_z = k * z^2
@@ -39,9 +40,9 @@ class KinectConfig:
     noise: bool = True  # False: exact depth (for tests)
 
     def intrinsics(self) -> Intrinsics:
-        sx, sy = self.width / 640.0, self.height / 480.0
-        return Intrinsics(self.width, self.height, self.fx * sx, self.fy * sy,
-                          (self.cx + 0.5) * sx - 0.5, (self.cy + 0.5) * sy - 0.5)
+        K = scale_intrinsics(intrinsics_matrix(self.fx, self.fy, self.cx, self.cy),
+                             self.width / KINECT_V1_SIZE[0], self.height / KINECT_V1_SIZE[1])
+        return Intrinsics(self.width, self.height, float(K[0, 0]), float(K[1, 1]), float(K[0, 2]), float(K[1, 2]))
 
 
 class KinectModel:

@@ -14,6 +14,7 @@ import numpy as np
 from embreex import rtcore_scene
 from embreex.mesh_construction import TriangleMesh
 
+from recorders.pinhole import ray_grid
 from recorders.sim.scene import TEXTURE_SIZE, World
 
 AMBIENT, HEADLIGHT, CEILING_LIGHT = 0.40, 0.45, 0.25
@@ -63,8 +64,7 @@ class Renderer:
     def _camera_rays(self, intr: Intrinsics) -> tuple[np.ndarray, np.ndarray]:
         """(H*W, 3) optical-frame directions with z = 1, and the same normalised; cached per intrinsics."""
         if intr not in self._rays:
-            u, v = np.meshgrid(np.arange(intr.width, dtype=np.float64), np.arange(intr.height, dtype=np.float64))
-            d = np.stack([(u - intr.cx) / intr.fx, (v - intr.cy) / intr.fy, np.ones_like(u)], axis=-1).reshape(-1, 3)
+            d = ray_grid(intr.K, intr.height, intr.width).reshape(-1, 3)
             self._rays[intr] = (d.astype(np.float32), (d / np.linalg.norm(d, axis=1, keepdims=True)).astype(np.float32))
         return self._rays[intr]
 

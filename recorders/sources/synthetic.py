@@ -23,6 +23,7 @@ from recorders.messages import (
     Sample,
     StaticTransformSample,
 )
+from recorders.pinhole import KINECT_V1_COLOR, KINECT_V1_SIZE
 from recorders.session.info import SessionInfo
 
 T0_NS = 1_700_000_000 * 1_000_000_000
@@ -47,7 +48,7 @@ class SyntheticSource:
                            source=f"synthetic {self.width}x{self.height}@{self.rate_hz:g}Hz")
 
     def K(self) -> np.ndarray:
-        f = 525.0 * self.width / 640.0
+        f = KINECT_V1_COLOR[0] * self.width / KINECT_V1_SIZE[0]
         return np.array([[f, 0, (self.width - 1) / 2], [0, f, (self.height - 1) / 2], [0, 0, 1.0]])
 
     def base_pose(self, t_s: float) -> np.ndarray:

@@ -10,6 +10,7 @@ from typing import Iterator
 import numpy as np
 
 from recorders.errors import UserInputError, require_dir
+from recorders.pinhole import KINECT_V1_COLOR
 from recorders.messages import CameraSample, PoseSample, Sample, StaticTransformSample
 from recorders.session.info import SessionInfo
 from recorders.sources.image_files import color_sample, depth_sample
@@ -21,7 +22,7 @@ TUM_CAMERAS = {
     "fr2": ((520.9, 521.0, 325.1, 249.7), (0.2312, -0.7849, -0.0033, -0.0001, 0.9172)),
     "fr3": ((535.4, 539.2, 320.1, 247.6), (0.0, 0.0, 0.0, 0.0, 0.0)),
 }
-TUM_DEFAULT_CAMERA = ((525.0, 525.0, 319.5, 239.5), (0.0,) * 5)  # the benchmark's "ROS default"
+TUM_DEFAULT_CAMERA = (KINECT_V1_COLOR, (0.0,) * 5)  # the benchmark's "ROS default"
 TUM_DEPTH_UNITS_PER_M = 5000.0
 
 

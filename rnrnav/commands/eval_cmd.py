@@ -5,16 +5,25 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
+from rnrnav.output import print_json
+from workbench.rnrmap.config import VARIANTS
+
 
 def register(sub: argparse._SubParsersAction) -> None:
-    e = sub.add_parser("eval-render", help="PSNR/SSIM/LPIPS of each variant on a session (paper's Table I)")
+    e = sub.add_parser("eval-render", help="PSNR/SSIM/LPIPS of each variant on a session (paper's Table I)",
+                       description="The paper's rendering protocol on a session: a map from a uniform 10 %% of the "
+                       "frames, every variant and the mean-colour and nearest-seen baselines rendered at Seen and "
+                       "Full frames.", formatter_class=argparse.ArgumentDefaultsHelpFormatter)
     e.add_argument("session", type=Path)
     e.add_argument("--out", type=Path, required=True, help="folder for metrics.json, table.md, renders.png")
-    e.add_argument("--variants", nargs="+", default=["rnrmap", "weight", "pe", "rnrmap++"])
+    e.add_argument("--variants", nargs="+", default=list(VARIANTS), help="default: all four")
     e.add_argument("--checkpoint", action="append", default=[], metavar="VARIANT=DIR",
                    help="use this checkpoint for a variant instead of the shipped one")
     e.add_argument("--max-frames", type=int, default=100, help="frames rendered per split (uniformly chosen)")
-    e.add_argument("--pose-source", default="auto")
+    e.add_argument("--pose-source", default="auto", help="ground_truth, a recovered source, or auto")
+    e.add_argument("--gravity", choices=("auto", "keep"), default="auto",
+                   help="auto: find up and the floor from the data; keep: the poses are already z-up, floor at 0")
+    e.add_argument("--json", action="store_true", help="print metrics.json instead of the table")
     e.set_defaults(run=run)
 
 
@@ -29,7 +38,11 @@ def run(args: argparse.Namespace) -> int:
         k, v = item.split("=", 1)
         checkpoints[k] = Path(v)
     result = eval_render(EvalRenderConfig(args.session, args.out, tuple(args.variants), checkpoints,
-                                          max_frames=args.max_frames, pose_source=args.pose_source))
+                                          max_frames=args.max_frames, pose_source=args.pose_source,
+                                          gravity=args.gravity, progress=not args.json))
+    if args.json:
+        print_json(result.metrics)
+        return 0
     print((args.out / "table.md").read_text())
     print(f"wrote {args.out / 'metrics.json'}, {args.out / 'table.md'}, {args.out / 'renders.png'} in {result.wall_s:.0f} s")
     return 0

@@ -6,6 +6,7 @@ import argparse
 from pathlib import Path
 
 from rnrnav.output import print_json
+from workbench.rnrmap.config import VARIANTS
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -13,7 +14,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     kinds = p.add_subparsers(dest="train_kind", required=True, metavar="WHAT")
     a = kinds.add_parser("autoencoder", help="encoder + renderer by photometric and depth loss (resumable)")
     a.add_argument("--sessions", type=Path, nargs="+", required=True, help="training sessions (never lab/corridor/teddy)")
-    a.add_argument("--variant", default="rnrmap++", choices=("rnrmap", "weight", "pe", "rnrmap++"))
+    a.add_argument("--variant", default="rnrmap++", choices=VARIANTS)
     a.add_argument("--out", type=Path, required=True, help="checkpoint directory; an existing run there resumes")
     a.add_argument("--steps", type=int, default=1800)
     a.add_argument("--lr", type=float, default=1e-3)

@@ -6,6 +6,7 @@ import cv2
 import numpy as np
 import torch
 
+from recorders.pinhole import scale_intrinsics
 from workbench.rnrmap.config import STANDARD_FOCAL_PX
 
 
@@ -13,7 +14,7 @@ def standard_size(K: np.ndarray, width: int, height: int, focal_px: float = STAN
     """(width, height, K') of an image resized so that fx = fy = `focal_px` (Kinect 640x480 -> about 156x117)."""
     sx, sy = focal_px / float(K[0, 0]), focal_px / float(K[1, 1])
     w, h = max(8, int(round(width * sx))), max(8, int(round(height * sy)))
-    return w, h, scale_intrinsics_np(K, w / width, h / height)  # the exact scale of the rounded size
+    return w, h, scale_intrinsics(K, w / width, h / height)  # the exact scale of the rounded size
 
 
 def standardize(rgb: np.ndarray, depth_m: np.ndarray, K: np.ndarray,
@@ -27,17 +28,6 @@ def standardize(rgb: np.ndarray, depth_m: np.ndarray, K: np.ndarray,
     rgb_s = cv2.resize(rgb, (w, h), interpolation=cv2.INTER_AREA)
     depth_s = cv2.resize(depth_m.astype(np.float32), (w, h), interpolation=cv2.INTER_NEAREST_EXACT)
     return rgb_s, depth_s, K2
-
-
-def scale_intrinsics_np(K: np.ndarray, sx: float, sy: float | None = None) -> np.ndarray:
-    """K (3, 3) of the same camera on an image scaled by (sx, sy), pixel centres kept (the one definition)."""
-    sy = sx if sy is None else sy
-    K2 = np.array(K, dtype=np.float64, copy=True)
-    K2[0, 0] *= sx
-    K2[1, 1] *= sy
-    K2[0, 2] = (K[0, 2] + 0.5) * sx - 0.5
-    K2[1, 2] = (K[1, 2] + 0.5) * sy - 0.5
-    return K2
 
 
 BLOCK_DEPTH_SPREAD_M = 0.1  # a 2 x 2 block whose valid depths differ more than this straddles an edge
@@ -58,9 +48,9 @@ def ray_depth(depth_m: torch.Tensor, height: int, width: int) -> torch.Tensor:
     return torch.where(ok, mean, torch.zeros_like(mean))
 
 
-def scale_intrinsics(K: torch.Tensor, factor: float) -> torch.Tensor:
+def scale_intrinsics_t(K: torch.Tensor, factor: float) -> torch.Tensor:
     """K (..., 3, 3) of the same camera on an image `factor` times the size (pixel centres kept)."""
-    K = K.clone()  # same formula as scale_intrinsics_np, on tensors (batched, differentiable)
+    K = K.clone()  # same formula as recorders.pinhole.scale_intrinsics, on tensors (batched, differentiable)
     K[..., 0, 0] *= factor
     K[..., 1, 1] *= factor
     K[..., 0, 2] = (K[..., 0, 2] + 0.5) * factor - 0.5

@@ -6,7 +6,14 @@ import json
 from dataclasses import asdict, dataclass, field, replace
 from typing import Any
 
-VARIANTS = ("rnrmap", "weight", "pe", "rnrmap++")
+# The variants of Table I, defined once: name -> (label, uses the weight term of eq. 4, uses the PE of eq. 5)
+VARIANT_TABLE: dict[str, tuple[str, bool, bool]] = {
+    "rnrmap": ("RNR-Map", False, False),
+    "weight": ("+Weight", True, False),
+    "pe": ("+PE", False, True),
+    "rnrmap++": ("RNR-Map++", True, True),
+}
+VARIANTS = tuple(VARIANT_TABLE)
 STANDARD_FOCAL_PX = 128.0  # section IV-A-3: every input is resized so that fx = fy = 128
 
 
@@ -46,10 +53,9 @@ class ModelConfig:
 
     @classmethod
     def for_variant(cls, variant: str, **overrides: Any) -> "ModelConfig":
-        flags = {"rnrmap": (False, False), "weight": (True, False), "pe": (False, True), "rnrmap++": (True, True)}
-        if variant not in flags:
+        if variant not in VARIANT_TABLE:
             raise ValueError(f"unknown variant {variant!r}; expected one of {', '.join(VARIANTS)}")
-        weighted, pe = flags[variant]
+        _, weighted, pe = VARIANT_TABLE[variant]
         return cls(variant=variant, weighted=weighted, positional_encoding=pe, **overrides)
 
     def to_json(self) -> str:

@@ -10,7 +10,7 @@ import torch
 import torch.nn.functional as F
 from torch import nn
 
-from workbench.rnrmap.camera import pixel_rays, positional_encoding, ray_depth, scale_intrinsics
+from workbench.rnrmap.camera import pixel_rays, positional_encoding, ray_depth, scale_intrinsics_t
 from workbench.rnrmap.config import ModelConfig
 from workbench.rnrmap.registration import MapFrame, observed
 
@@ -64,7 +64,7 @@ class Decoder(nn.Module):
         puts half of the samples around the observed depth."""
         c = self.config
         h, w = height // 2, width // 2
-        K_half = scale_intrinsics(K, 0.5)
+        K_half = scale_intrinsics_t(K, 0.5)
         origin, dirs = pixel_rays(K_half, T_world_camera, h, w)
         B = dirs.shape[0]
         dirs = dirs.reshape(B, h * w, 3)

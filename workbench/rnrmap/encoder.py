@@ -6,7 +6,7 @@ import torch
 import torch.nn.functional as F
 from torch import nn
 
-from workbench.rnrmap.camera import backproject, positional_encoding, scale_intrinsics
+from workbench.rnrmap.camera import backproject, positional_encoding, scale_intrinsics_t
 from workbench.rnrmap.config import ModelConfig
 
 DEPTH_SCALE_M = 5.0  # depth enters the network divided by this
@@ -43,7 +43,7 @@ class Encoder(nn.Module):
         logits = out[:, -1]
         h, w = latents.shape[-2:]
         depth_half = depth_m[:, : 2 * h : 2, : 2 * w : 2]  # the pixel each stride-2 output is centred on
-        K_half = scale_intrinsics(K, 0.5)
+        K_half = scale_intrinsics_t(K, 0.5)
         K_half[:, 0, 2] = K[:, 0, 2] / 2.0  # stride-2 sampling keeps pixel 0 at pixel 0
         K_half[:, 1, 2] = K[:, 1, 2] / 2.0
         points = backproject(depth_half, K_half, T_world_camera)

@@ -1,0 +1,161 @@
+"""Gravity alignment: the rigid transform that takes a session's pose frame to the map's world
+(z up, the floor at z = 0), estimated from the data rather than assumed.
+
+The up direction starts from the cameras (a handheld or mounted Kinect is held near upright: the
+mean of their optical -y axes), is refined by the dominant horizontal plane among the depth points
+(RANSAC, normals within 45 degrees of that guess: floor, desk or any level surface gives the same
+normal), and the floor is the lowest well-supported level plane below the cameras.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from recorders.errors import UserInputError
+
+Z_UP_TOLERANCE_DEG = 3.0  # a frame this close to level is kept unrotated (only the floor height is fixed): the plane fit is good to 1-2 degrees
+MIN_CAMERA_AGREEMENT = 0.5  # |mean of the cameras' up vectors|: below this they point in all directions
+PLANE_INLIER_M = 0.03
+MIN_PLANE_SHARE = 0.05  # the level plane must hold this share of the points
+MIN_FLOOR_SHARE = 0.01  # the floor band must hold this share of the points
+RANSAC_ITERATIONS = 300
+
+
+@dataclass(frozen=True)
+class GravityAlignment:
+    """T (4, 4) maps the pose source's frame to the map's world; `method` says how it was found."""
+
+    T: np.ndarray
+    method: str  # "estimated", "level" (source already z-up: floor shift only) or "kept" (told so)
+    tilt_deg: float  # angle between the source's z axis and the estimated up
+    floor_points_share: float
+
+    def apply(self, T_world_camera: np.ndarray) -> np.ndarray:
+        return self.T @ T_world_camera
+
+    def apply_points(self, points: np.ndarray) -> np.ndarray:
+        return points @ self.T[:3, :3].T + self.T[:3, 3]
+
+    def to_dict(self) -> dict[str, Any]:
+        return {"T": self.T.tolist(), "method": self.method, "tilt_deg": round(self.tilt_deg, 3),
+                "floor_points_share": round(self.floor_points_share, 4)}
+
+    @classmethod
+    def from_dict(cls, data: dict[str, Any]) -> "GravityAlignment":
+        return cls(np.asarray(data["T"], dtype=np.float64), str(data["method"]), float(data["tilt_deg"]),
+                   float(data["floor_points_share"]))
+
+    @classmethod
+    def identity(cls) -> "GravityAlignment":
+        return cls(np.eye(4), "kept", 0.0, 0.0)
+
+
+def rotation_between(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """The smallest rotation taking unit vector a to unit vector b (no spin about b)."""
+    a, b = a / np.linalg.norm(a), b / np.linalg.norm(b)
+    v, c = np.cross(a, b), float(np.dot(a, b))
+    if c < -1 + 1e-9:  # opposite: half a turn about any axis perpendicular to a
+        axis = np.cross(a, [1.0, 0, 0] if abs(a[0]) < 0.9 else [0, 1.0, 0])
+        axis /= np.linalg.norm(axis)
+        return 2 * np.outer(axis, axis) - np.eye(3)
+    vx = np.array([[0, -v[2], v[1]], [v[2], 0, -v[0]], [-v[1], v[0], 0]])
+    return np.eye(3) + vx + vx @ vx / (1 + c)
+
+
+def _level_plane_normal(points: np.ndarray, up0: np.ndarray, rng: np.random.Generator) -> tuple[np.ndarray, float] | None:
+    """Normal (pointing along up0) and inlier share of the best plane whose normal is within 45 degrees of up0."""
+    n_pts = len(points)
+    best, best_count = None, 0
+    cos45 = math.cos(math.radians(45))
+    for _ in range(RANSAC_ITERATIONS):
+        p = points[rng.choice(n_pts, 3, replace=False)]
+        n = np.cross(p[1] - p[0], p[2] - p[0])
+        norm = np.linalg.norm(n)
+        if norm < 1e-9:
+            continue
+        n /= norm
+        if np.dot(n, up0) < 0:
+            n = -n
+        if np.dot(n, up0) < cos45:
+            continue
+        count = int((np.abs((points - p[0]) @ n) < PLANE_INLIER_M).sum())
+        if count > best_count:
+            best, best_count = (n, p[0]), count
+    if best is None or best_count < MIN_PLANE_SHARE * n_pts:
+        return None
+    n, p0 = best
+    inliers = points[np.abs((points - p0) @ n) < PLANE_INLIER_M]
+    centred = inliers - inliers.mean(0)
+    n = np.linalg.svd(centred, full_matrices=False)[2][-1]  # least-squares refit on the inliers
+    return (n if np.dot(n, up0) > 0 else -n), best_count / n_pts
+
+
+def estimate_alignment(T_world_camera: np.ndarray, points: np.ndarray, seed: int = 0) -> GravityAlignment:
+    """From camera poses (N, 4, 4) and depth points (P, 3) in the pose source's frame.
+    Raises UserInputError (path None) when the up direction or the floor cannot be found."""
+    if len(T_world_camera) == 0 or len(points) < 100:
+        raise ValueError("too few posed frames or depth points to find the floor")
+    ups = -T_world_camera[:, :3, 1]
+    mean_up = ups.mean(0)
+    if np.linalg.norm(mean_up) < MIN_CAMERA_AGREEMENT:
+        raise ValueError(f"cannot tell which way is up: the cameras point in all directions "
+                         f"(agreement {np.linalg.norm(mean_up):.2f} < {MIN_CAMERA_AGREEMENT})")
+    up0 = mean_up / np.linalg.norm(mean_up)
+    rng = np.random.default_rng(seed)
+    if len(points) > 20000:
+        points = points[rng.choice(len(points), 20000, replace=False)]
+    plane = _level_plane_normal(points, up0, rng)
+    if plane is None:
+        raise ValueError("cannot tell which way is up: no level surface (floor, table) among the depth points")
+    up, _ = plane
+    heights = points @ up
+    cams = T_world_camera[:, :3, 3] @ up
+    below = heights[heights < np.median(cams) - 0.2]
+    floor = _floor_height(below, len(points))
+    if floor is None:
+        raise ValueError("no floor seen: no level plane below the cameras holds enough depth points")
+    floor_z, share = floor
+    tilt = math.degrees(math.acos(float(np.clip(up[2], -1, 1))))
+    T = np.eye(4)
+    if tilt < Z_UP_TOLERANCE_DEG:
+        method = "level"
+        floor_z = float(np.median(points[np.abs(heights - floor_z) < PLANE_INLIER_M][:, 2]))
+    else:
+        method = "estimated"
+        T[:3, :3] = rotation_between(up, np.array([0.0, 0.0, 1.0]))
+    T[2, 3] = -floor_z
+    return GravityAlignment(T, method, tilt, share)
+
+
+def _floor_height(heights: np.ndarray, total: int) -> tuple[float, float] | None:
+    """The lowest 2 cm band (with its neighbours) holding at least MIN_FLOOR_SHARE of all points."""
+    if len(heights) == 0:
+        return None
+    bins = np.arange(heights.min(), heights.max() + 0.04, 0.02)
+    counts, edges = np.histogram(heights, bins=bins)
+    band = np.convolve(counts, np.ones(3), mode="same")
+    for i, c in enumerate(band):
+        if c >= MIN_FLOOR_SHARE * total:
+            lo, hi = max(0, i - 1), min(len(counts), i + 2)
+            j = lo + int(np.argmax(counts[lo:hi]))  # the peak of that band
+            centre = 0.5 * (edges[j] + edges[j + 1])
+            near = heights[np.abs(heights - centre) < PLANE_INLIER_M]
+            return float(np.median(near)), len(near) / total
+    return None
+
+
+def alignment_for(T_world_camera: np.ndarray, points: np.ndarray, mode: str, session: Any) -> GravityAlignment:
+    """`mode` "auto" estimates (one clear line naming the session when it cannot), "keep" trusts the source."""
+    if mode == "keep":
+        return GravityAlignment.identity()
+    if mode != "auto":
+        raise UserInputError(None, f"--gravity must be auto or keep, not {mode!r}")
+    try:
+        return estimate_alignment(T_world_camera, points)
+    except ValueError as exc:
+        raise UserInputError(session, f"{exc}; if its poses are already z-up with the floor at z = 0, "
+                             "pass --gravity keep") from None
