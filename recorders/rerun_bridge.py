@@ -7,6 +7,8 @@ Layout (RDF camera, world z up):
   world/camera/image/rgb        EncodedImage (the session's JPEG/PNG bytes)
   world/camera/image/depth      DepthImage (uint16 mm, meter = 1000)
   world/trajectory/<source>     LineStrips3D of a pose source (ground_truth, orb, ...)
+  world/trajectory/<source>_aligned_to_ground_truth
+                                a recovered source moved onto the ground truth (SE(3) Umeyama, as eval-traj)
   world/trajectory/odometry     LineStrips3D of wheel odometry, aligned to the world at the first frame
 """
 
@@ -100,6 +102,11 @@ def log_trajectory(rec: Any, name: str, positions: np.ndarray) -> None:
     color = TRAJECTORY_COLORS.get(name, DEFAULT_TRAJECTORY_COLOR)
     rec.log(f"{TRAJECTORY}/{name}", rr.LineStrips3D([np.asarray(positions, dtype=np.float32)], colors=[color],
                                                     radii=[0.01], labels=[name]), static=True)
+
+
+def aligned_name(name: str, reference: str) -> str:
+    """The entity name of a trajectory drawn after alignment: the overlay says it was moved."""
+    return f"{name}_aligned_to_{reference}"
 
 
 def close(rec: Any) -> None:

@@ -12,9 +12,11 @@ from pathlib import Path
 import numpy as np
 
 from recorders import geometry, rerun_bridge
+from recorders.alignment import display_alignment
 from recorders.errors import UserInputError
 from recorders.session import codec, topics
 from recorders.session.reader import FrameConfig, SessionReader
+from recorders.trajectory import Trajectory
 
 LOCALHOST = "127.0.0.1"
 
@@ -36,7 +38,8 @@ class ViewResult:
 
 
 def view_session(config: ViewConfig) -> ViewResult:
-    """Camera (pinhole, colour, depth), every pose source and the odometry, in one .rrd."""
+    """Camera (pinhole, colour, depth), every pose source and the odometry, in one .rrd. Recovered
+    sources are drawn aligned to the ground truth (and named so): they start at the identity."""
     out = Path(config.out)
     if out.suffix != ".rrd":
         raise UserInputError(out, "the Rerun recording must end in .rrd")
@@ -49,8 +52,16 @@ def view_session(config: ViewConfig) -> ViewResult:
         infos = reader.camera_infos()
         rec = rerun_bridge.open_recording(tmp, f"{config.session.name}")
         trajectories = {s: reader.trajectory(s) for s in reader.pose_sources()}
+        alignments = display_alignments(trajectories)
         for name, traj in trajectories.items():
-            rerun_bridge.log_trajectory(rec, name, traj.positions)
+            T = alignments.get(name)
+            if T is None:
+                rerun_bridge.log_trajectory(rec, name, traj.positions)
+            else:
+                rerun_bridge.log_trajectory(rec, rerun_bridge.aligned_name(name, topics.GROUND_TRUTH_SOURCE),
+                                            (T @ traj.poses)[:, :3, 3])
+        if assoc is not None and assoc.poses is not None and assoc.pose_source in alignments:
+            assoc.poses = alignments[assoc.pose_source] @ assoc.poses  # the camera drawn where its trajectory is
         odom = reader.odometry()
         if odom is not None and len(odom):
             T_world_odom = _odometry_alignment(reader, assoc, odom)
@@ -73,6 +84,19 @@ def view_session(config: ViewConfig) -> ViewResult:
         rerun_bridge.close(rec)
     os.replace(tmp, out)
     return ViewResult(out, n)
+
+
+def display_alignments(trajectories: dict[str, Trajectory]) -> dict[str, np.ndarray]:
+    """T_world_source for every pose source but the ground truth, when there is one to align to."""
+    ref = trajectories.get(topics.GROUND_TRUTH_SOURCE)
+    if ref is None:
+        return {}
+    out = {}
+    for name, traj in trajectories.items():
+        T = None if name == topics.GROUND_TRUTH_SOURCE else display_alignment(traj, ref)
+        if T is not None:
+            out[name] = T
+    return out
 
 
 def _odometry_alignment(reader: SessionReader, assoc, odom) -> np.ndarray:

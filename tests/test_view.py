@@ -118,3 +118,45 @@ def test_serve_binds_to_localhost_only(sample_session, tmp_path, cli):
     while time.time() < deadline and (_listeners(web) or _listeners(grpc)):
         time.sleep(0.2)
     assert not _listeners(web) and not _listeners(grpc)  # the wrapper and its viewer child are gone
+
+
+def _strip(rrd: Path, entity: str):
+    import numpy as np
+    import rerun.chunk as rrc
+
+    for chunk in rrc.RrdReader(str(rrd)).stream():
+        if chunk.entity_path == entity:
+            return np.array(chunk.to_record_batch().column("LineStrips3D:strips").to_pylist()[0][0])
+    return None
+
+
+def _gt_positions():
+    from recorders.sources.text_formats import read_tum_trajectory
+    from tests.conftest import SAMPLE
+
+    return read_tum_trajectory(SAMPLE / "groundtruth.txt").positions
+
+
+def test_recovered_trajectory_is_drawn_aligned_to_the_ground_truth(sample_session, tmp_path, cli):
+    """The complaint: `poses --rrd` and `view posed.mcap` drew orb (starting at the identity) and the ground
+    truth in one frame without alignment (154 degrees and 2.75 m apart on teddy)."""
+    import numpy as np
+
+    posed, rrd = tmp_path / "posed.mcap", tmp_path / "poses.rrd"
+    assert cli("poses", sample_session, "--out", posed, "--rrd", rrd)[0] == 0
+    gt = _gt_positions()
+    name = "/world/trajectory/" + rerun_bridge.aligned_name("orb", "ground_truth")
+    for path in (rrd, tmp_path / "view.rrd"):
+        if path.name == "view.rrd":
+            assert cli("view", posed, "--out", path, "--pose-source", "orb")[0] == 0
+        orb = _strip(path, name)
+        assert orb is not None and _strip(path, "/world/trajectory/orb") is None
+        nearest = np.min(np.linalg.norm(orb[:, None, :] - gt[None, :, :], axis=2), axis=1)
+        assert np.median(nearest) < 0.05  # on top of the ground truth, not 2 m away
+    import rerun.chunk as rrc
+
+    camera = np.array([t for chunk in rrc.RrdReader(str(tmp_path / "view.rrd")).stream()
+                       if chunk.entity_path == "/" + rerun_bridge.CAMERA
+                       for t in chunk.to_record_batch().column("Transform3D:translation").to_pylist()]).reshape(-1, 3)
+    assert len(camera) >= 34  # the camera, posed by orb, is drawn aligned too
+    assert np.median(np.min(np.linalg.norm(camera[:, None, :] - gt[None, :, :], axis=2), axis=1)) < 0.05

@@ -22,10 +22,13 @@ import cv2
 import numpy as np
 
 from recorders import geometry
+from recorders.alignment import display_alignment
 from recorders.errors import UserInputError
 from recorders.messages import PoseSample
 from recorders.poses.orb_odometry import OrbConfig, OrbOdometry
 from recorders.poses.prior_check import PriorCheck, check_prior
+from recorders.session import topics
+from recorders.trajectory import Trajectory
 from recorders.session.reader import FrameConfig, SessionReader
 from recorders.session.rewrite import copy_with_poses
 
@@ -118,14 +121,23 @@ def run_orb(reader: SessionReader, config: PoseRecoveryConfig,
     return stamps, result.poses, result, spent, n
 
 
-def _log(rrd: Path, method: str, poses: dict[int, np.ndarray], keyframes: list[int], reference: dict) -> None:
+def _log(rrd: Path, method: str, stamps: list[int], poses: dict[int, np.ndarray], keyframes: list[int],
+         reference: dict) -> None:
     from recorders import rerun_bridge
 
     rec = rerun_bridge.open_recording(rrd, f"poses {method}")
-    ordered = [poses[i] for i in sorted(poses)]
+    ordered = sorted(poses)
     if ordered:
-        rerun_bridge.log_trajectory(rec, method, np.array([T[:3, 3] for T in ordered]))
-        rerun_bridge.log_keyframes(rec, method, np.array([poses[k][:3, 3] for k in keyframes if k in poses]))
+        T = np.eye(4)
+        name = method
+        gt = reference.get(topics.GROUND_TRUTH_SOURCE)
+        if gt is not None:
+            fit = display_alignment(Trajectory(np.array([stamps[i] for i in ordered], dtype=np.int64),
+                                               np.array([poses[i] for i in ordered])), gt)
+            if fit is not None:  # drawn where the ground truth is, and named so (it starts at the identity)
+                T, name = fit, rerun_bridge.aligned_name(method, topics.GROUND_TRUTH_SOURCE)
+        rerun_bridge.log_trajectory(rec, name, np.array([(T @ poses[i])[:3, 3] for i in ordered]))
+        rerun_bridge.log_keyframes(rec, name, np.array([(T @ poses[k])[:3, 3] for k in keyframes if k in poses]))
     for name, traj in reference.items():
         rerun_bridge.log_trajectory(rec, name, traj.positions)
     rerun_bridge.close(rec)
@@ -161,7 +173,7 @@ def recover_poses(config: PoseRecoveryConfig) -> PoseRecoveryResult:
             poses, extra = refine_with_colmap(reader, stamps, poses)
         reference = {s: reader.trajectory(s) for s in reader.pose_sources() if s == "ground_truth"}
     if config.rrd is not None:
-        _log(config.rrd, config.method, poses, track.keyframes, reference)
+        _log(config.rrd, config.method, stamps, poses, track.keyframes, reference)
     samples = [PoseSample(stamps[i], config.method, T) for i, T in poses.items()]
     stats = {"method": config.method, "tracked": str(len(poses)), "frames": str(n), "lost": str(len(track.lost)),
              "loops": str(len(track.loops)), "odometry_prior": prior}
