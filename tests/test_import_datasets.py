@@ -50,14 +50,14 @@ def _depth(w: int, h: int, i: int) -> np.ndarray:
     return (1500 + 100 * i + np.arange(w)[None, :] * 3 + np.zeros((h, 1))).astype(np.uint16)
 
 
-def write_sevenscenes(root: Path, n: int = 3, size: tuple[int, int] = (32, 24)) -> Path:
+def write_sevenscenes(root: Path, n: int = 3, size: tuple[int, int] = (32, 24), color_ext: str = "png") -> Path:
     """seq-01 with `n` frames; depth pixel (0, 0) is 65535 (the data set's invalid)."""
     root.mkdir(parents=True)
     w, h = size
     for i in range(n):
         depth = _depth(w, h, i)
         depth[0, 0] = 65535
-        cv2.imwrite(str(root / f"frame-{i:06d}.color.png"), _color(w, h, i)[..., ::-1])
+        cv2.imwrite(str(root / f"frame-{i:06d}.color.{color_ext}"), _color(w, h, i)[..., ::-1])
         cv2.imwrite(str(root / f"frame-{i:06d}.depth.png"), depth)
         _write_matrix(root / f"frame-{i:06d}.pose.txt", _pose(i))
     return root
@@ -106,6 +106,15 @@ def test_sevenscenes_import(cli, tmp_path: Path) -> None:
         np.testing.assert_allclose(f.K, [[585, 0, 320], [0, 585, 240], [0, 0, 1]])
         np.testing.assert_allclose(f.T_world_camera, _pose(i), atol=1e-9)
     assert frames[1].stamp_ns - frames[0].stamp_ns == round(1e9 / 30)
+
+
+def test_sevenscenes_with_jpeg_colour_imports(cli, tmp_path: Path) -> None:
+    """Derived 7-Scenes distributions re-encode colour as frame-NNNNNN.color.jpg."""
+    seq = write_sevenscenes(tmp_path / "seq-03", n=3, color_ext="jpg")
+    out = tmp_path / "s.mcap"
+    code, _, err = cli("import", "7scenes", seq, "--out", out)
+    assert code == 0, err
+    assert len(_frames(out)) == 3
 
 
 def test_sevenscenes_intrinsics_and_rate(cli, tmp_path: Path) -> None:

@@ -1,4 +1,5 @@
 """Microsoft 7-Scenes sequence folders (seq-XX/frame-NNNNNN.{color.png,depth.png,pose.txt}) as samples.
+Derived distributions re-encode colour as frame-NNNNNN.color.jpg; both are read.
 
 7-Scenes has no timestamps, so they are synthesised: frame number N is stamped
 SYNTHETIC_EPOCH_NS + N / rate_hz. The epoch is fixed (1 s after the Unix epoch) so that importing
@@ -28,7 +29,7 @@ MAX_RATE_HZ = 1e6  # beyond this, synthesised stamps of neighbouring frames woul
 # The data set's documented approximation of its Kinect v1 colour camera (640x480).
 SEVENSCENES_INTRINSICS = (585.0, 585.0, 320.0, 240.0)
 SEVENSCENES_INVALID_DEPTH = 65535  # the data set's "no reading"; stored as 0 like every session
-_COLOR_NAME = re.compile(r"frame-(\d+)\.color\.png")
+_COLOR_NAME = re.compile(r"frame-(\d+)\.color\.(?:png|jpg|jpeg)")
 
 
 def check_rate(rate_hz: float) -> float:
@@ -85,21 +86,21 @@ class SevenScenesSource:
         if not any(_COLOR_NAME.fullmatch(p.name) for p in self.root.iterdir()):
             seqs = sorted(p.name for p in self.root.glob("seq-*") if p.is_dir())
             hint = f" (pass one of its sequences: {', '.join(seqs)})" if seqs else ""
-            raise UserInputError(self.root, f"not a 7-Scenes sequence folder (no frame-NNNNNN.color.png){hint}")
+            raise UserInputError(self.root, f"not a 7-Scenes sequence folder (no frame-NNNNNN.color.png or .jpg){hint}")
 
     def frames(self) -> list[tuple[int, Path, Path, Path]]:
         """(number, colour, depth, pose) per frame; a colour frame without its depth or pose is an
         error, found before anything is decoded."""
         out = []
         for n, color in numbered_files(self.root, _COLOR_NAME):
-            prefix = color.name[: -len(".color.png")]
+            prefix = color.name[: color.name.index(".color.")]
             depth, pose = self.root / f"{prefix}.depth.png", self.root / f"{prefix}.pose.txt"
             for p, what in ((depth, "depth image"), (pose, "pose file")):
                 if not p.is_file():
                     raise UserInputError(p, f"no such {what} (colour frame {color.name} needs it)")
             out.append((n, color, depth, pose))
         if not out:
-            raise UserInputError(self.root, "contains no frame-NNNNNN.color.png files")
+            raise UserInputError(self.root, "contains no frame-NNNNNN.color.png or .jpg files")
         return out
 
     def camera(self) -> np.ndarray:

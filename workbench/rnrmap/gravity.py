@@ -5,6 +5,11 @@ The up direction starts from the cameras (a handheld or mounted Kinect is held n
 mean of their optical -y axes), is refined by the dominant horizontal plane among the depth points
 (RANSAC, normals within 45 degrees of that guess: floor, desk or any level surface gives the same
 normal), and the floor is the lowest well-supported level plane below the cameras.
+
+A frame already level (within Z_UP_TOLERANCE_DEG) is kept, only its floor moved to z = 0: a robot's or a
+simulator's world means something (landmarks, goals). An estimated frame is arbitrary (the first
+camera's, a data set's), so it is made canonical like a robot's odom frame: the first camera above the
+origin, heading along +x. The same session in any rigid frame then gives the same map.
 """
 
 from __future__ import annotations
@@ -124,10 +129,18 @@ def estimate_alignment(T_world_camera: np.ndarray, points: np.ndarray, seed: int
     if tilt < Z_UP_TOLERANCE_DEG:
         method = "level"
         floor_z = float(np.median(points[np.abs(heights - floor_z) < PLANE_INLIER_M][:, 2]))
+        T[2, 3] = -floor_z
     else:
         method = "estimated"
-        T[:3, :3] = rotation_between(up, np.array([0.0, 0.0, 1.0]))
-    T[2, 3] = -floor_z
+        R = rotation_between(up, np.array([0.0, 0.0, 1.0]))
+        first = T_world_camera[0]
+        heading = R @ first[:3, 2]  # the first camera's optical axis, levelled
+        yaw = math.atan2(heading[1], heading[0]) if np.hypot(heading[0], heading[1]) > 1e-6 else 0.0
+        c, s = math.cos(-yaw), math.sin(-yaw)
+        R = np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]]) @ R
+        T[:3, :3] = R
+        T[:3, 3] = -R @ first[:3, 3]  # x, y: the first camera above the origin
+        T[2, 3] = -floor_z  # z: (R p)_z = up . p, so the floor lands at 0
     return GravityAlignment(T, method, tilt, share)
 
 
