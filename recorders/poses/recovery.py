@@ -31,6 +31,7 @@ from recorders.session import topics
 from recorders.trajectory import Trajectory
 from recorders.session.reader import FrameConfig, SessionReader
 from recorders.session.rewrite import copy_with_poses
+from recorders.sources.text_formats import write_tum_trajectory
 
 METHODS = ("orb", "colmap")
 
@@ -77,12 +78,7 @@ class PoseRecoveryResult:
 
 
 def write_tum(path: Path, stamps_ns: list[int], poses: list[np.ndarray]) -> Path:
-    lines = ["# timestamp tx ty tz qx qy qz qw (camera-to-world, written by rnrnav poses)"]
-    for t, T in zip(stamps_ns, poses):
-        p, q = geometry.split_pose(T)
-        lines.append(f"{t / 1e9:.6f} " + " ".join(f"{v:.6f}" for v in (*p, *q)))
-    path.write_text("\n".join(lines) + "\n")
-    return path
+    return write_tum_trajectory(path, Trajectory.from_lists(stamps_ns, poses), "camera-to-world, written by rnrnav poses")
 
 
 def run_orb(reader: SessionReader, config: PoseRecoveryConfig,

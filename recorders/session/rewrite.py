@@ -1,8 +1,8 @@
 """Writing a new session from an old one plus new pose sources (the input is never modified in place).
 
 The copy's metadata is the input's, with any record of the same name as a new one replaced (so a
-merge can rewrite the `rnrnav.session` header) and the per-topic counts of `rnrnav.recording`
-brought up to date for the topics that were added or replaced.
+merge can rewrite the `rnrnav.session` header, which keeps its place first) and the per-topic counts
+of `rnrnav.recording` set to what the copy holds (added, replaced or sliced topics).
 """
 
 from __future__ import annotations
@@ -11,6 +11,7 @@ import json
 import os
 from collections import Counter
 from pathlib import Path
+from typing import Callable
 
 import numpy as np
 from mcap.reader import make_reader
@@ -43,18 +44,18 @@ def static_transform_message(stamp_ns: int, T_base_camera: np.ndarray) -> tuple[
 
 
 def copy_with(src: Path, dst: Path, extra: list[tuple[str, str, int, bytes]], metadata: dict[str, dict[str, str]] | None,
-              overwrite: bool) -> Path:
-    """Copy `src` to `dst` adding (topic, type, stamp_ns, CDR) messages; the topics in `extra` replace the old ones."""
+              overwrite: bool, keep: Callable[[str, int], bool] | None = None) -> Path:
+    """Copy `src` to `dst` adding (topic, type, stamp_ns, CDR) messages; the topics in `extra` replace the old ones.
+    `keep(topic, log_time_ns)`, when given, decides which of the old messages are copied (a slice)."""
     src, dst = Path(src), Path(dst)
     if dst.exists() and not overwrite:
         raise UserInputError(dst, "already exists (pass --force to overwrite it)")
     if dst.resolve() == src.resolve():
         raise UserInputError(dst, "the output must be a new file: the input session is never modified")
     SessionReader(src).close()  # validates the input (version, summary) with a clear error
-    replaced = {topic for topic, _, _, _ in extra}
     tmp = temp_path(dst)
     try:
-        _copy_into(src, tmp, extra, metadata, replaced)
+        _copy_into(src, tmp, extra, metadata, keep)
     except BaseException:
         tmp.unlink(missing_ok=True)
         raise
@@ -63,24 +64,27 @@ def copy_with(src: Path, dst: Path, extra: list[tuple[str, str, int, bytes]], me
 
 
 def _copy_into(src: Path, tmp: Path, extra: list[tuple[str, str, int, bytes]],
-               metadata: dict[str, dict[str, str]] | None, replaced: set[str]) -> None:
+               metadata: dict[str, dict[str, str]] | None, keep: Callable[[str, int], bool] | None) -> None:
+    replaced = {topic for topic, _, _, _ in extra}
+    written: Counter[str] = Counter()
     with open(src, "rb") as f_in, open(tmp, "wb") as f_out:
         reader = make_reader(f_in)
         w = Writer(f_out, chunk_size=DEFAULT_CHUNK_BYTES, compression=CompressionType.ZSTD)
         w.start(profile="ros2", library="rnrnav")
-        added = Counter(topic for topic, _, _, _ in extra)
         pending = dict(metadata or {})
+        recording = None
         for rec in reader.iter_metadata():  # a replaced record keeps its place (the header stays first)
             data = pending.pop(rec.name, None) or dict(rec.metadata)
             if rec.name == topics.RECORDING_METADATA_NAME:
-                data = _recount(data, replaced, added)
-            w.add_metadata(rec.name, data)
+                recording = data  # written last, with the counts of what the copy holds
+            else:
+                w.add_metadata(rec.name, data)
         for name, data in pending.items():
             w.add_metadata(name, data)
         schema_ids: dict[int, int] = {}
         channel_ids: dict[int, int] = {}
         for schema, channel, message in reader.iter_messages(log_time_order=True):
-            if channel.topic in replaced:
+            if channel.topic in replaced or (keep is not None and not keep(channel.topic, message.log_time)):
                 continue
             if channel.id not in channel_ids:
                 if schema.id not in schema_ids:
@@ -88,6 +92,7 @@ def _copy_into(src: Path, tmp: Path, extra: list[tuple[str, str, int, bytes]],
                 channel_ids[channel.id] = w.register_channel(channel.topic, channel.message_encoding,
                                                              schema_ids[schema.id], dict(channel.metadata))
             w.add_message(channel_ids[channel.id], message.log_time, message.data, message.publish_time, message.sequence)
+            written[channel.topic] += 1
         new_schemas: dict[str, int] = {}
         new_channels: dict[str, int] = {}
         for k, (topic, typename, stamp, data) in enumerate(sorted(extra, key=lambda e: e[2])):
@@ -96,19 +101,9 @@ def _copy_into(src: Path, tmp: Path, extra: list[tuple[str, str, int, bytes]],
                     new_schemas[typename] = w.register_schema(typename, "ros2msg", codec.schema_text(typename).encode())
                 new_channels[topic] = w.register_channel(topic, "cdr", new_schemas[typename])
             w.add_message(new_channels[topic], stamp, data, stamp, k)
+            written[topic] += 1
+        if recording is not None:
+            w.add_metadata(topics.RECORDING_METADATA_NAME, {**recording, "counts": json.dumps(dict(written), sort_keys=True)})
         w.finish()
         f_out.flush()
         os.fsync(f_out.fileno())
-
-
-def _recount(recording: dict[str, str], replaced: set[str], added: Counter[str]) -> dict[str, str]:
-    """`rnrnav.recording` with the counts of the replaced topics set to what the copy holds."""
-    try:
-        counts = json.loads(recording.get("counts", "{}"))
-    except ValueError:
-        return recording  # not ours to repair; the messages themselves are intact
-    if not isinstance(counts, dict):
-        return recording
-    for topic in replaced:
-        counts[topic] = added[topic]
-    return {**recording, "counts": json.dumps(counts, sort_keys=True)}

@@ -92,6 +92,24 @@ def read_tum_trajectory(path: str | Path) -> Trajectory:
     return traj
 
 
+def format_stamp(stamp_ns: int) -> str:
+    """Integer nanoseconds -> seconds text that `parse_stamp_ns` reads back exactly: TUM's six decimals,
+    nine when the stamp has sub-microsecond digits."""
+    seconds, frac = divmod(int(stamp_ns), 1_000_000_000)
+    return f"{seconds}.{frac // 1000:06d}" if frac % 1000 == 0 else f"{seconds}.{frac:09d}"
+
+
+def write_tum_trajectory(path: str | Path, trajectory: Trajectory, comment: str) -> Path:
+    """`timestamp tx ty tz qx qy qz qw` per line, after a `# comment` line; read_tum_trajectory reads it back."""
+    t, q = geometry.split_pose(trajectory.poses) if len(trajectory) else (np.zeros((0, 3)), np.zeros((0, 4)))
+    lines = [f"# {comment}", "# timestamp tx ty tz qx qy qz qw"]
+    lines += [format_stamp(s) + " " + " ".join(f"{v:.9f}" for v in (*t[i], *q[i]))
+              for i, s in enumerate(trajectory.stamps_ns.tolist())]
+    path = Path(path)
+    path.write_text("\n".join(lines) + "\n")
+    return path
+
+
 def read_matrix(path: str | Path, shape: tuple[int, int], what: str, allow_inf: bool = False) -> np.ndarray | None:
     """A whitespace-separated matrix file (7-Scenes/ScanNet poses and intrinsics).
 
