@@ -8,6 +8,7 @@ import subprocess
 import sys
 from dataclasses import dataclass
 from pathlib import Path
+from urllib.parse import quote
 
 import numpy as np
 
@@ -127,10 +128,23 @@ def serve_command(rrd: Path, web_port: int, grpc_port: int) -> list[str]:
             "--port", str(grpc_port), str(rrd)]
 
 
+def viewer_url(web_port: int, grpc_port: int) -> str:
+    """The web viewer's address with the recording's gRPC stream in `?url=`: the page alone shows nothing."""
+    return f"http://{LOCALHOST}:{web_port}/?url={quote(f'rerun+http://{LOCALHOST}:{grpc_port}/proxy', safe='')}"
+
+
+def serve_instructions(rrd: Path, web_port: int, grpc_port: int) -> str:
+    """What to open, and the two ports a browser on another machine needs forwarded (both bound to 127.0.0.1)."""
+    return (f"serving {rrd} (Ctrl-C to stop)\n"
+            f"  open {viewer_url(web_port, grpc_port)}\n"
+            f"  from another machine, forward both ports first (web viewer {web_port}, data {grpc_port}):\n"
+            f"    ssh -L {web_port}:{LOCALHOST}:{web_port} -L {grpc_port}:{LOCALHOST}:{grpc_port} THIS_HOST")
+
+
 def serve_rrd(rrd: Path, web_port: int = 9090, grpc_port: int = 9876) -> int:
     """Serve until Ctrl-C; stops the wrapper and the viewer process it spawns."""
     cmd = serve_command(rrd, web_port, grpc_port)
-    print(f"serving {rrd} at http://{LOCALHOST}:{web_port} (Ctrl-C to stop)")
+    print(serve_instructions(rrd, web_port, grpc_port), flush=True)
     proc = subprocess.Popen(cmd, start_new_session=True)
     try:
         return proc.wait()

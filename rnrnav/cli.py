@@ -15,12 +15,55 @@ COMMANDS = (import_cmd, record_cmd, sim_cmd, inspect_cmd, recover_cmd, view_cmd,
 EXIT_USER_ERROR = 2
 
 
+def _has_default(action: argparse.Action) -> bool:
+    """An option whose default says something (0 does; None, a False flag and --help do not)."""
+    return bool(action.option_strings) and not any(action.default is v for v in (None, False, argparse.SUPPRESS))
+
+
+class DefaultsFormatter(argparse.HelpFormatter):
+    """Every option's help ends with its default (`sim --seconds` ... (default: 60.0)), unless it has none
+    worth showing or the help already names it."""
+
+    def _get_help_string(self, action: argparse.Action) -> str:
+        text = action.help or ""
+        if _has_default(action) and "default" not in text and "%(default)" not in text:
+            text += " (default: %(default)s)"
+        return text
+
+
+class Parser(argparse.ArgumentParser):
+    """The parser of every (sub)command: defaults shown in --help."""
+
+    def __init__(self, *args, **kwargs) -> None:
+        if kwargs.get("formatter_class") in (None, argparse.HelpFormatter, argparse.ArgumentDefaultsHelpFormatter):
+            kwargs["formatter_class"] = DefaultsFormatter
+        super().__init__(*args, **kwargs)
+
+    def add_argument(self, *args, **kwargs) -> argparse.Action:
+        action = super().add_argument(*args, **kwargs)
+        if not action.help and _has_default(action):
+            action.help = "(default: %(default)s)"  # an option without help still shows its default
+        return action
+
+
+def _describe(parser: argparse.ArgumentParser) -> None:
+    """A subcommand registered with only `help=` gets it as its description, so its --help says what it does."""
+    for action in parser._actions:
+        if isinstance(action, argparse._SubParsersAction):
+            helps = {a.dest: a.help for a in action._choices_actions}
+            for name, child in action.choices.items():
+                if not child.description and helps.get(name):
+                    child.description = helps[name][0].upper() + helps[name][1:] + "."
+                _describe(child)
+
+
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(prog="rnrnav", description="RNR-Nav workbench: sessions, maps, localization, reports.")
+    parser = Parser(prog="rnrnav", description="RNR-Nav workbench: sessions, maps, localization, reports.")
     parser.add_argument("--version", action="version", version=f"rnrnav {__version__}")
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
     for module in COMMANDS:
         module.register(sub)
+    _describe(parser)
     return parser
 
 

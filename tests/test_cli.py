@@ -41,3 +41,27 @@ def test_demo_runs_from_the_shipped_sample(tmp_path):
     assert (tmp_path / "demo_output" / "teddy_sample.rrd").exists()
     assert (tmp_path / "demo_output" / "teddy_sample.rnrmap").exists()
     assert "36 RGB-D frames with ground truth" in proc.stdout
+
+
+def test_every_subcommand_has_a_description_and_shows_its_defaults(capsys):
+    """The complaint: subcommands without a description line, and defaults (`sim --seconds 60`) not shown."""
+    import argparse
+
+    from rnrnav.cli import build_parser
+
+    def walk(parser, name):
+        for action in parser._actions:
+            if isinstance(action, argparse._SubParsersAction):
+                for sub, child in action.choices.items():
+                    yield from walk(child, f"{name} {sub}")
+        yield name, parser
+
+    for name, parser in walk(build_parser(), "rnrnav"):
+        assert parser.description, f"{name} has no description"
+        text = parser.format_help()
+        for action in parser._actions:
+            if (action.option_strings and isinstance(action.default, (int, float, str)) and action.default != argparse.SUPPRESS
+                    and not isinstance(action.default, bool)):
+                assert "default" in parser._get_formatter()._get_help_string(action), f"{name} {action.option_strings}"
+    sim = build_parser()._subparsers._group_actions[0].choices["sim"]._subparsers._group_actions[0].choices["record"]
+    assert "simulated seconds (default: 60.0)" in " ".join(sim.format_help().split())

@@ -213,3 +213,23 @@ def test_inspect_shows_a_recovered_file_and_what_was_lost(tmp_path, cli):
     code, text, _ = cli("inspect", tmp_path / "fixed_cut.mcap", "--json")
     assert json.loads(text)["recovered"]["bytes_discarded"] > 0
     assert any("salvaged" in w for w in json.loads(text)["warnings"])
+
+
+def test_progress_into_a_log_prints_a_line_every_few_seconds():
+    """The complaint: with stdout/stderr redirected the progress was silent until the end."""
+    import io
+    from types import SimpleNamespace
+
+    from recorders.live import ProgressLine
+
+    now = [0.0]
+    log = io.StringIO()
+    progress = ProgressLine(log, clock=lambda: now[0])
+    recorder = SimpleNamespace(accepted={"ColorSample": 0}, dropped_frames=0, bytes_written=0, queue_depth=0)
+    for step in range(1, 121):  # 12 s, a callback every 0.1 s
+        now[0] = step / 10
+        recorder.accepted["ColorSample"] = step
+        progress(recorder)
+    progress.done()
+    lines = log.getvalue().splitlines()
+    assert len(lines) == 2 and "\r" not in log.getvalue() and lines[0].split()[0] == "5"

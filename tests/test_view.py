@@ -160,3 +160,15 @@ def test_recovered_trajectory_is_drawn_aligned_to_the_ground_truth(sample_sessio
                        for t in chunk.to_record_batch().column("Transform3D:translation").to_pylist()]).reshape(-1, 3)
     assert len(camera) >= 34  # the camera, posed by orb, is drawn aligned too
     assert np.median(np.min(np.linalg.norm(camera[:, None, :] - gt[None, :, :], axis=2), axis=1)) < 0.05
+
+
+def test_serve_prints_the_whole_viewer_url_and_the_ports_to_forward():
+    """The complaint: `view --serve` printed http://127.0.0.1:9090 alone (an empty viewer) and no ports."""
+    from urllib.parse import parse_qs, urlparse
+
+    from recorders.view import serve_instructions
+
+    text = serve_instructions(Path("s.rrd"), 9090, 9876)
+    url = next(w for w in text.split() if w.startswith("http://"))
+    assert parse_qs(urlparse(url).query)["url"] == ["rerun+http://127.0.0.1:9876/proxy"]
+    assert "-L 9090:127.0.0.1:9090" in text and "-L 9876:127.0.0.1:9876" in text

@@ -291,8 +291,9 @@ class FrameGapCounter:
 
 @dataclass(frozen=True)
 class FakenectDumpSource:
-    """`rnrnav import fakenect DUMP`: every frame of a fakenect-record dump, read from its files (lossless,
-    faster than real time), stamped with the recording host's clock."""
+    """`rnrnav import fakenect DUMP`: every frame of a fakenect-record dump, read from its files (none
+    dropped, faster than real time), stamped with the recording host's clock. Colour is lossless only
+    when the session stores PNG (the importer's default)."""
 
     folder: Path
     config: KinectConfig = field(default_factory=lambda: KinectConfig(depth_mode="disparity"))

@@ -24,8 +24,10 @@ def register(sub: argparse._SubParsersAction) -> None:
         k = kinds.add_parser(kind, help=text, description=text)
         k.add_argument("path", type=Path, help="input folder or file")
         k.add_argument("--out", type=Path, help="session file to write (default: NAME.mcap in the current folder)")
-        k.add_argument("--color-format", choices=("jpeg", "png"), default="jpeg", help="jpeg (default) or png (lossless)")
-        k.add_argument("--jpeg-quality", type=int, default=95)
+        lossless_default = kind == "fakenect"  # a dump's raw RGB: keep it as it is unless told otherwise
+        k.add_argument("--color-format", choices=("jpeg", "png"), default="png" if lossless_default else "jpeg",
+                       help="jpeg (q95, lossy, several times smaller) or png (lossless)")
+        k.add_argument("--jpeg-quality", type=int, default=95, help="JPEG quality with --color-format jpeg")
         k.add_argument("--force", action="store_true", help="overwrite an existing output")
         k.add_argument("--json", action="store_true", help="print the result as JSON")
         if kind == "fakenect":
@@ -64,7 +66,13 @@ def run(args: argparse.Namespace) -> int:
         jpeg_quality=args.jpeg_quality, intrinsics=tuple(args.intrinsics) if getattr(args, "intrinsics", None) and kinect is None else None,
         rate_hz=getattr(args, "rate", 30.0), overwrite=args.force, bag_options=bag_options, kinect=kinect,
     )
-    result = import_dataset(config)
+    from recorders.live import ProgressLine
+
+    progress = ProgressLine()
+    try:
+        result = import_dataset(config, progress)
+    finally:
+        progress.done()
     counts = ", ".join(f"{t} {n}" for t, n in sorted(result.recording.counts.items()))
     print_result(args.json, result.to_dict(), lambda: (
         f"wrote {result.recording.path} ({result.recording.bytes_written / 1e6:.1f} MB): {counts}"))

@@ -5,6 +5,8 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
+from rnrnav.output import print_result
+
 
 def register(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("view", help="write a Rerun recording of a session (or serve the web viewer on 127.0.0.1)",
@@ -17,6 +19,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--web-port", type=int, default=9090)
     p.add_argument("--grpc-port", type=int, default=9876)
     p.add_argument("--force", action="store_true", help="overwrite an existing .rrd")
+    p.add_argument("--json", action="store_true", help="print the result as JSON")
     p.set_defaults(run=run)
 
 
@@ -25,7 +28,8 @@ def run(args: argparse.Namespace) -> int:
 
     result = view_session(ViewConfig(args.file, args.out or args.file.with_suffix(".rrd"), args.every,
                                      args.pose_source, args.force))
-    print(f"wrote {result.path} ({result.frames} frames, entities under {result.root})")
+    print_result(args.json, {"out": str(result.path), "frames": result.frames, "root": result.root},
+                 lambda: f"wrote {result.path} ({result.frames} frames, entities under {result.root})")
     if args.serve:
         serve_rrd(result.path, args.web_port, args.grpc_port)
     return 0
