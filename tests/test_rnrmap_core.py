@@ -8,8 +8,9 @@ import numpy as np
 import pytest
 import torch
 
-from workbench.rnrmap.camera import backproject, positional_encoding, standard_size
+from workbench.rnrmap.camera import backproject, positional_encoding, ray_depth, standard_size, standardize
 from workbench.rnrmap.config import GridConfig, ModelConfig
+from workbench.rnrmap.decoder import Decoder
 from workbench.rnrmap.encoder import Encoder
 from workbench.rnrmap.registration import MapFrame, fuse, normalized, register, rotate_map
 
@@ -114,3 +115,86 @@ def test_encoder_weights_follow_the_variant(variant):
         assert torch.isclose(beta.sum(), torch.tensor(1.0), atol=1e-5)  # softmax over the valid pixels
     else:
         assert (beta[valid] == 1).all()  # plain mean of eq. 2
+
+
+def test_rotate_map_keeps_every_cell_at_softmax_magnitudes():
+    """Eq. 4's weights are a softmax over a frame's ~4500 pixels: cells hold weights of about 1e-6 to 1e-4.
+    A fixed eps (1e-6) made more than half of a real frame's cells vanish under a 0-degree rotation."""
+    g = torch.Generator().manual_seed(0)
+    logits = torch.randn(58 * 78, generator=g) * 5.0  # peaked, as trained weight channels are
+    beta = torch.softmax(logits, 0).view(1, 58, 78)
+    lat = torch.nn.functional.normalize(torch.randn(1, 4, 58, 78, generator=g), dim=1)
+    pts = torch.rand(1, 58, 78, 3, generator=g) * torch.tensor([7.9, 7.9, 2.0]) + torch.tensor([-3.95, -3.95, 0.0])
+    frame = MapFrame.centred_on(0.0, 0.0, GridConfig(32, 32, 0.25))
+    S, N = register(lat, beta, pts, torch.ones(1, 58, 78, dtype=torch.bool), frame)
+    M = normalized(S, N)
+    assert float((N[N > 0] < 1e-6).float().mean()) > 0.25  # realistic magnitudes: a fixed 1e-6 drops these
+    M_r, N_r = rotate_map(M, N, 0.0)
+    kept = (M_r.abs().sum(dim=1) > 0) & (N > 0)
+    assert int(kept.sum()) == int((N > 0).sum())
+    assert torch.allclose(M_r, M, atol=1e-4)
+
+
+def test_rotate_map_refuses_a_non_square_grid():
+    with pytest.raises(ValueError, match="square"):
+        rotate_map(torch.zeros(1, 2, 8, 6), torch.zeros(1, 8, 6), 0.5)
+
+
+def test_standardised_depth_samples_the_pixel_under_each_centre():
+    """K' puts target pixel i's centre at source coordinate (i + 0.5) s - 0.5; its depth must come from there."""
+    K = np.array([[525.0, 0, 319.5], [0, 525.0, 239.5], [0, 0, 1]])
+    v, u = np.mgrid[0:480, 0:640]
+    depth = (1.0 + u * 0.001 + v * 0.0001).astype(np.float32)  # a distinct depth per source pixel
+    _, d, K2 = standardize(np.zeros((480, 640, 3), np.uint8), depth, K)
+    sx, sy = 640 / d.shape[1], 480 / d.shape[0]
+    for i, j in ((0, 0), (50, 77), (d.shape[0] - 1, d.shape[1] - 1)):
+        src_u, src_v = int((j + 0.5) * sx), int((i + 0.5) * sy)  # the source pixel containing the centre
+        assert d[i, j] == depth[src_v, src_u], (i, j)
+        assert abs((j - K2[0, 2]) / K2[0, 0] - (src_u - K[0, 2]) / K[0, 0]) < 0.5 / K2[0, 0]  # same ray
+
+
+def test_ray_depth_reads_the_2x2_block_a_half_resolution_ray_passes_through():
+    d = torch.tensor([[[1.0, 1.02, 3.0, 3.0], [1.0, 1.02, 0.0, 5.0]]])  # block 2 straddles an edge (3 vs 5)
+    out = ray_depth(d, 1, 2)
+    assert torch.isclose(out[0, 0, 0], torch.tensor(1.01)) and out[0, 0, 1] == 0
+
+
+class _FieldDecoder(Decoder):
+    """The renderer with a hand-written density field instead of the learned one."""
+
+    def __init__(self, config, density_fn):
+        super().__init__(config)
+        self.density_fn = density_fn
+
+    def _field(self, M, occ, frame, pts):
+        return self.density_fn(pts), torch.zeros(*pts.shape[:-1], self.config.feature_dim)
+
+
+def _render_field(density_fn, samples: int = 64):
+    cfg = ModelConfig(eval_samples=samples, eval_fine_samples=32, feature_dim=4)
+    dec = _FieldDecoder(cfg, density_fn)
+    frame = MapFrame.centred_on(0.0, 0.0, cfg.grid)
+    M = torch.zeros(1, cfg.latent_dim, cfg.grid.size_u, cfg.grid.size_v)
+    N = torch.ones(1, cfg.grid.size_u, cfg.grid.size_v)
+    K = torch.tensor([[[64.0, 0, 63.5], [0, 64.0, 47.5], [0, 0, 1]]])  # 128 x 96, a wide field of view
+    with torch.no_grad():
+        return dec(M, N, frame, K, torch.eye(4)[None], 96, 128), K
+
+
+def test_rendering_a_known_plane_gives_its_depth():
+    out, _ = _render_field(lambda p: torch.where(p[..., 2] > 3.0, 1e3, 0.0))  # opaque beyond z = 3 m
+    assert float((out["depth"] - 3.0).abs().max()) < 0.1
+    assert float(out["opacity"].min()) > 0.99
+
+
+def test_volume_rendering_integrates_distance_not_depth():
+    """A slab 0.5 m thick (2 < z < 2.5) of density 1 per metre: a ray at angle a crosses 0.5 / cos(a) of it."""
+    out, K = _render_field(lambda p: ((p[..., 2] > 2.0) & (p[..., 2] < 2.5)).float(), samples=256)
+    h, w = out["opacity"].shape[1:]
+    Kh = K[0].clone()
+    Kh[:2] *= 0.5
+    Kh[0, 2], Kh[1, 2] = (K[0, 0, 2] + 0.5) * 0.5 - 0.5, (K[0, 1, 2] + 0.5) * 0.5 - 0.5
+    for i, j in ((h // 2, w // 2), (0, 0), (h - 1, w - 1)):
+        norm = math.sqrt(((j - Kh[0, 2]) / Kh[0, 0]) ** 2 + ((i - Kh[1, 2]) / Kh[1, 1]) ** 2 + 1)
+        expected = 1 - math.exp(-0.5 * norm)
+        assert abs(float(out["opacity"][0, i, j]) - expected) < 0.01, (i, j, float(out["opacity"][0, i, j]), expected)

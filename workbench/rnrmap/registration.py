@@ -55,14 +55,14 @@ def fuse(S: torch.Tensor, N: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
     return S.sum(dim=0), N.sum(dim=0)
 
 
-OBSERVED_REL = 1e-7  # a cell counts as observed when its weight exceeds this fraction of the map's largest
+OBSERVED_MIN = 1e-30  # a cell holds codes when its weight is above this: no fixed eps against softmax weights
 
 
-def observed(N: torch.Tensor, rel: float = OBSERVED_REL) -> torch.Tensor:
-    """Cells (..., U, V) that hold codes. Relative to each map's largest weight, because softmax weights
-    (eq. 4) sum to 1 over a frame's pixels and so are tiny in absolute terms (a median of about 4e-6)."""
-    peak = N.flatten(-2).amax(-1)[..., None, None]
-    return (N > rel * peak) & (N > 0)
+def observed(N: torch.Tensor) -> torch.Tensor:
+    """Cells (..., U, V) that hold codes. Softmax weights (eq. 4) sum to 1 over a frame's pixels, so a cell's
+    weight can be 1e-10 and still be a real observation: any positive weight counts (the floor only keeps
+    denormals out of the division); bilinear rotation gives exact zeros where nothing was."""
+    return N > OBSERVED_MIN
 
 
 def normalized(S: torch.Tensor, N: torch.Tensor) -> torch.Tensor:

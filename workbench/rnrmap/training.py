@@ -131,8 +131,12 @@ def train_autoencoder(config: TrainConfig) -> TrainResult:
         state = torch.load(state_path, map_location=device, weights_only=False)
         if state["variant"] != config.variant:
             raise UserInputError(state_path, f"holds a {state['variant']!r} run; this run trains {config.variant!r}")
-        model.load_state_dict(state["model"])
-        opt.load_state_dict(state["opt"])
+        try:
+            model.load_state_dict(state["model"])
+            opt.load_state_dict(state["opt"])
+        except (RuntimeError, ValueError) as exc:
+            raise UserInputError(state_path, f"holds a run of another model than this one "
+                                 f"({str(exc).splitlines()[0][:120]}); use a new --out") from None
         start = int(state["step"])
         rng = np.random.default_rng(config.seed + 1000 * rank + start)
     ddp = (torch.nn.parallel.DistributedDataParallel(model, device_ids=[device] if device.type == "cuda" else None)
