@@ -121,3 +121,22 @@ def test_slice_keeps_every_topic_in_the_range(sample_session, tmp_path, cli):
     for bad in (("--from", "3", "--to", "1"), ("--from", "-1"), ("--from", "100")):
         code, _, err = cli("slice", sample_session, *bad, "--out", tmp_path / "bad.mcap")
         assert code == 2 and len(err.strip().splitlines()) == 1 and not (tmp_path / "bad.mcap").exists()
+
+
+def test_files_are_created_with_the_umask(sample_session, tmp_path, cli):
+    """The complaint: files created 0600, unreadable by colleagues. Everything recorders/ writes follows the umask
+    (.rnrmap and model.safetensors are written by safetensors in workbench/, not covered here)."""
+    import os
+
+    old = os.umask(0o022)
+    try:
+        assert cli("slice", sample_session, "--to", "2", "--out", tmp_path / "part.mcap")[0] == 0
+        assert cli("export", tmp_path / "part.mcap", "--tum", "ground_truth", tmp_path / "gt.txt",
+                   "--frames", tmp_path / "frames")[0] == 0
+        assert cli("poses", tmp_path / "part.mcap", "--out", tmp_path / "posed.mcap", "--rrd", tmp_path / "p.rrd")[0] == 0
+        assert cli("view", tmp_path / "part.mcap", "--out", tmp_path / "v.rrd")[0] == 0
+    finally:
+        os.umask(old)
+    files = [p for p in tmp_path.rglob("*") if p.is_file()]
+    assert len(files) > 10
+    assert {oct(p.stat().st_mode & 0o777) for p in files} == {oct(0o644)}
