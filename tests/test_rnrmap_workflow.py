@@ -23,6 +23,12 @@ from workbench.rnrmap.training import TrainConfig, train_autoencoder
 REPO = Path(__file__).resolve().parents[1]
 
 
+def _umask() -> int:
+    mask = os.umask(0)
+    os.umask(mask)
+    return mask
+
+
 @pytest.fixture(scope="module")
 def session(tmp_path_factory) -> Path:
     path = tmp_path_factory.mktemp("rnr") / "syn.mcap"
@@ -77,6 +83,9 @@ def test_build_map_then_render(checkpoints, session, tmp_path, cli):
     result = json.loads(text)
     assert result["frames"] == 19 and result["cells_observed"] > 20  # 91 frames, every 5th
     assert result["gravity"]["method"] == "level" and 0 <= result["points_outside_share"] < 0.01
+    mode = 0o666 & ~_umask()
+    assert out.stat().st_mode & 0o777 == mode  # colleagues on a shared machine can read maps and checkpoints
+    assert (checkpoints["rnrmap++"] / "model.safetensors").stat().st_mode & 0o777 == mode
     rnr = RNRMap.load(out)
     assert rnr.M.shape == (8, 128, 128) and rnr.info["pose_source"] == "ground_truth" and rnr.info["variant"] == "rnrmap++"
     assert (rnr.occupancy == OCC_OCCUPIED).any() and (rnr.occupancy == OCC_FREE).any()

@@ -5,14 +5,17 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from rnrnav.output import print_json
+from rnrnav.output import print_result
 from workbench.rnrmap.config import VARIANTS
 
 
 def register(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("train", help="train RNR-Map models", description="Train RNR-Map models.")
     kinds = p.add_subparsers(dest="train_kind", required=True, metavar="WHAT")
-    a = kinds.add_parser("autoencoder", help="encoder + renderer by photometric and depth loss (resumable)")
+    a = kinds.add_parser("autoencoder", help="encoder + renderer by photometric and depth loss (resumable)",
+                         description="Train the RNR-Map encoder and renderer on sessions (never lab, corridor or "
+                         "tum_fr3_teddy: they are refused). An existing run in --out resumes.",
+                         formatter_class=argparse.ArgumentDefaultsHelpFormatter)
     a.add_argument("--sessions", type=Path, nargs="+", required=True, help="training sessions (never lab/corridor/teddy)")
     a.add_argument("--variant", default="rnrmap++", choices=VARIANTS)
     a.add_argument("--out", type=Path, required=True, help="checkpoint directory; an existing run there resumes")
@@ -20,13 +23,14 @@ def register(sub: argparse._SubParsersAction) -> None:
     a.add_argument("--lr", type=float, default=1e-3)
     a.add_argument("--every", type=int, default=3, help="use every n-th frame of the sessions")
     a.add_argument("--seed", type=int, default=0)
-    a.add_argument("--device", default="cpu", help="cpu or cuda")
+    a.add_argument("--device", default="cpu", help="cpu or cuda (under torchrun each rank takes cuda:LOCAL_RANK)")
     a.add_argument("--threads", type=int, default=0, help="torch threads per process (0: default)")
     a.add_argument("--no-rerun", action="store_true", help="do not write train.rrd")
+    a.add_argument("--json", action="store_true", help="print the result as JSON")
     a.add_argument("--init", type=Path, help="start from this checkpoint's weights (same variant)")
-    a.add_argument("--mlp-width", type=int, default=None, help="decoder MLP width (default %(default)s: the model's)")
+    a.add_argument("--mlp-width", type=int, default=None, help="decoder MLP width (default: the model's, or --init's)")
     a.add_argument("--render-width", type=int, default=None, help="2-D render network width")
-    a.add_argument("--targets", type=int, default=4, help="target crops rendered per example (default %(default)s)")
+    a.add_argument("--targets", type=int, default=4, help="target crops rendered per example")
     a.set_defaults(run=run)
 
 
@@ -39,6 +43,8 @@ def run(args: argparse.Namespace) -> int:
     result = train_autoencoder(TrainConfig(tuple(args.sessions), args.out, args.variant, args.steps, args.lr,
                                            every=args.every, seed=args.seed, device=args.device, threads=args.threads,
                                            rerun=not args.no_rerun, init=args.init, model_overrides=overrides,
-                                           window=WindowConfig(targets=args.targets)))
-    print_json(result.to_dict())
+                                           window=WindowConfig(targets=args.targets), progress=not args.json))
+    print_result(args.json, result.to_dict(), lambda: (
+        f"trained {args.variant} to step {result.steps} in {result.wall_s:.0f} s (from step {result.resumed_from}), "
+        f"final loss {result.final_loss:.4f}: {result.out}"))
     return 0

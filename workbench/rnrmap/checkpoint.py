@@ -14,6 +14,7 @@ from typing import Any
 from safetensors.torch import load_file, save_file
 
 from recorders.errors import UserInputError
+from recorders.file_modes import honour_umask
 from workbench.rnrmap.config import ModelConfig
 from workbench.rnrmap.model import RNRMapModel
 
@@ -41,6 +42,7 @@ def save_checkpoint(model: RNRMapModel, directory: str | Path, meta: dict[str, A
     d.mkdir(parents=True, exist_ok=True)
     tmp = d / (WEIGHTS + ".partial")
     save_file({k: v.detach().contiguous().cpu() for k, v in model.state_dict().items()}, str(tmp))
+    honour_umask(tmp)
     tmp.replace(d / WEIGHTS)
     manifest = {"format": FORMAT, "config": json.loads(model.config.to_json()), "sha256": sha256_of(d / WEIGHTS),
                 "meta": meta or {}}
@@ -86,6 +88,8 @@ def load_checkpoint(directory: str | Path, expect_variant: str | None = None) ->
     except Exception as exc:  # noqa: BLE001 - safetensors raises several types for damaged files
         raise UserInputError(weights, f"cannot read weights ({exc})") from None
     model = RNRMapModel(config)
+    if state and all(k.startswith("module.") for k in state):  # saved from inside DistributedDataParallel
+        state = {k[len("module."):]: v for k, v in state.items()}
     try:
         model.load_state_dict(state)
     except RuntimeError as exc:

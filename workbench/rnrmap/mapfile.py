@@ -16,6 +16,7 @@ from safetensors import SafetensorError
 from safetensors.torch import load_file, safe_open, save_file
 
 from recorders.errors import UserInputError, require_file
+from recorders.file_modes import honour_umask
 from workbench.rnrmap.config import GridConfig
 from workbench.rnrmap.registration import MapFrame
 
@@ -47,6 +48,7 @@ class RNRMap:
         tmp = p.with_name(p.name + ".partial")
         save_file({"M": self.M.contiguous().float(), "N": self.N.contiguous().float(),
                    "occupancy": self.occupancy.contiguous()}, str(tmp), metadata={"rnrnav.map": json.dumps(meta)})
+        honour_umask(tmp)
         tmp.replace(p)
         return p
 

@@ -12,7 +12,7 @@ import csv
 import math
 import os
 import time
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
@@ -22,6 +22,7 @@ import torch.distributed as dist
 import torch.nn.functional as F
 
 from recorders.errors import UserInputError
+from workbench.progress import progress
 from workbench.rnrmap.camera import ray_depth
 from workbench.rnrmap.checkpoint import save_checkpoint
 from workbench.rnrmap.config import ModelConfig
@@ -50,6 +51,7 @@ class TrainConfig:
     window: WindowConfig = field(default_factory=WindowConfig)
     model_overrides: dict[str, Any] = field(default_factory=dict)
     rerun: bool = True
+    progress: bool = False
     init: Path | None = None  # a checkpoint to start from (widened function-preservingly when the run is wider)
 
 
@@ -111,7 +113,7 @@ def train_autoencoder(config: TrainConfig) -> TrainResult:
     torch.manual_seed(config.seed)
     rng = np.random.default_rng(config.seed + 1000 * rank)
     out = Path(config.out)
-    mcfg = ModelConfig.for_variant(config.variant, **config.model_overrides)
+    mcfg = _run_config(config)
     refuse_evaluation_sessions(config.sessions)
     scenes: list[Scene] = []
     loaded: dict[Path, Scene] = {}  # a session named k times is sampled k times as often, loaded once
@@ -145,7 +147,8 @@ def train_autoencoder(config: TrainConfig) -> TrainResult:
     log = _TrainLog(out, mcfg, rerun=config.rerun, resume_step=start) if rank == 0 else None
     t0 = time.perf_counter()
     last = {"loss": float("nan")}
-    for step in range(start, config.steps):
+    bar = progress(range(start, config.steps), config.steps - start, f"train {config.variant}", config.progress and rank == 0)
+    for step in bar:
         for g in opt.param_groups:
             g["lr"] = sched(step)
         batch = {k: v.to(device) for k, v in sample_example(scenes, rng, config.window).items()}
@@ -170,6 +173,18 @@ def train_autoencoder(config: TrainConfig) -> TrainResult:
     if world > 1:
         dist.barrier()
     return TrainResult(out, config.steps, float(last["loss"]), time.perf_counter() - t0, start)
+
+
+def _run_config(config: TrainConfig) -> ModelConfig:
+    """The variant's defaults, or --init's config, with the run's overrides on top."""
+    if config.init is None:
+        return ModelConfig.for_variant(config.variant, **config.model_overrides)
+    from workbench.rnrmap.checkpoint import read_manifest
+
+    base = ModelConfig.from_dict(read_manifest(config.init)["config"])
+    if base.variant != config.variant:
+        raise UserInputError(config.init, f"checkpoint is variant {base.variant!r}, this run trains {config.variant!r}")
+    return replace(base, **config.model_overrides)
 
 
 def _initial_model(mcfg: ModelConfig, init: Path | None) -> RNRMapModel:
