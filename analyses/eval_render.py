@@ -24,7 +24,7 @@ from analyses.render_report import summary_details, table_markdown, write_grid_p
 from recorders.errors import UserInputError
 from recorders.session.reader import SessionReader
 from workbench.mapping import aligned, map_from_frames, posed_frames, session_alignment, to_tensors
-from workbench.progress import progress
+from recorders.progress import progress
 from workbench.rnrmap.checkpoint import load_checkpoint, shipped
 from workbench.rnrmap.config import VARIANTS
 from workbench.rnrmap.registration import MapFrame

@@ -120,7 +120,7 @@ def test_sevenscenes_with_jpeg_colour_imports(cli, tmp_path: Path) -> None:
 def test_sevenscenes_intrinsics_and_rate(cli, tmp_path: Path) -> None:
     seq = write_sevenscenes(tmp_path / "seq-02", n=2)
     out = tmp_path / "s.mcap"
-    code, _, err = cli("import", "7scenes", seq, "--out", out, "--intrinsics", "30", "31", "16", "12", "--rate", "10")
+    code, _, err = cli("import", "7scenes", seq, "--out", out, "--intrinsics", "30,31,16,12", "--rate", "10")
     assert code == 0, err
     frames = _frames(out)
     np.testing.assert_allclose(frames[0].K, [[30, 0, 16], [0, 31, 12], [0, 0, 1]])

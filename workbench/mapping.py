@@ -13,7 +13,7 @@ import torch
 from recorders.errors import UserInputError
 from recorders.session import topics
 from recorders.session.reader import FrameConfig, SessionReader
-from workbench.progress import progress
+from recorders.progress import progress
 from recorders.pinhole import backproject
 from workbench.rnrmap.camera import standardize
 from workbench.rnrmap.checkpoint import load_checkpoint, model_hash, shipped

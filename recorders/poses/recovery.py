@@ -27,11 +27,12 @@ from recorders.errors import UserInputError
 from recorders.messages import PoseSample
 from recorders.poses.orb_odometry import OrbConfig, OrbOdometry
 from recorders.poses.prior_check import PriorCheck, check_prior
+from recorders.progress import progress
 from recorders.session import topics
-from recorders.trajectory import Trajectory
 from recorders.session.reader import FrameConfig, SessionReader
 from recorders.session.rewrite import copy_with_poses
 from recorders.sources.text_formats import write_tum_trajectory
+from recorders.trajectory import Trajectory
 
 METHODS = ("orb", "colmap")
 
@@ -46,6 +47,7 @@ class PoseRecoveryConfig:
     orb: OrbConfig = field(default_factory=OrbConfig)
     overwrite: bool = False
     rrd: Path | None = None  # log the recovered trajectory, its keyframes and the ground truth
+    progress: bool = False
 
 
 @dataclass
@@ -92,7 +94,8 @@ def run_orb(reader: SessionReader, config: PoseRecoveryConfig,
     last_odom: np.ndarray | None = None
     spent = 0.0
     n = 0
-    for f in reader.frames(assoc_cfg):
+    total = reader.topic_counts.get(topics.COLOR, 0)
+    for f in progress(reader.frames(assoc_cfg), total, "track", config.progress):
         if tracker is None:
             T0 = np.eye(4)
             if T_base_camera is not None and not np.allclose(T_base_camera, np.eye(4)):

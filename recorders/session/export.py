@@ -177,7 +177,7 @@ def export_frames(reader: SessionReader, folder: Path, result: ExportResult) -> 
         K = reader.camera_infos()[0].K if reader.camera_infos() else None
         if K is not None:
             result.notes.append(f"the intrinsics are not a TUM camera's: import it back with `rnrnav import tum "
-                                f"{folder} --intrinsics {K[0, 0]:g} {K[1, 1]:g} {K[0, 2]:g} {K[1, 2]:g}`")
+                                f"{folder} --intrinsics {K[0, 0]:g},{K[1, 1]:g},{K[0, 2]:g},{K[1, 2]:g}`")
 
 
 def _unique(stem: str, ext: str, listed: list[tuple[int, str]]) -> str:

@@ -79,7 +79,7 @@ class SimSource:
 
 
 def record_simulation(config: SimConfig, out: Path, overwrite: bool = False,
-                      color_format: str = "jpeg") -> RecordingResult:
+                      color_format: str = "jpeg", on_progress=None) -> RecordingResult:
     """Drive the route for `config.seconds` of simulated time and write the session (nothing dropped)."""
     out = Path(out)
     if out.exists() and not overwrite:
@@ -90,4 +90,5 @@ def record_simulation(config: SimConfig, out: Path, overwrite: bool = False,
         source = SimSource(config)
     except ValueError as exc:
         raise UserInputError(None, str(exc)) from None
-    return record(source.samples(), out, source.info(), RecorderConfig(color_format=color_format, live=False))
+    return record(source.samples(), out, source.info(), RecorderConfig(color_format=color_format, live=False),
+                  on_progress)

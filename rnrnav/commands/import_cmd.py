@@ -6,6 +6,7 @@ import argparse
 from pathlib import Path
 
 from recorders.importing import ImportConfig, import_dataset
+from rnrnav.arguments import parse_intrinsics
 from rnrnav.output import print_result
 
 
@@ -35,8 +36,7 @@ def register(sub: argparse._SubParsersAction) -> None:
 
             add_kinect_geometry(k)
         elif kind != "bag":
-            k.add_argument("--intrinsics", type=float, nargs=4, metavar=("FX", "FY", "CX", "CY"),
-                           help="override the data set's colour intrinsics")
+            k.add_argument("--intrinsics", metavar="FX,FY,CX,CY", help="override the data set's colour intrinsics")
         if kind in ("7scenes", "scannet"):
             k.add_argument("--rate", type=float, default=30.0, help="frame rate for the synthesised timestamps (Hz)")
         if kind == "bag":
@@ -63,7 +63,7 @@ def run(args: argparse.Namespace) -> int:
         kinect = kinect_config(args, "disparity")
     config = ImportConfig(
         kind=args.kind, path=args.path, out=out, color_format=args.color_format,
-        jpeg_quality=args.jpeg_quality, intrinsics=tuple(args.intrinsics) if getattr(args, "intrinsics", None) and kinect is None else None,
+        jpeg_quality=args.jpeg_quality, intrinsics=parse_intrinsics(getattr(args, "intrinsics", None)) if kinect is None else None,
         rate_hz=getattr(args, "rate", 30.0), overwrite=args.force, bag_options=bag_options, kinect=kinect,
     )
     from recorders.live import ProgressLine

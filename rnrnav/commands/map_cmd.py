@@ -7,6 +7,7 @@ import sys
 from pathlib import Path
 
 from recorders.errors import UserInputError
+from rnrnav.arguments import parse_intrinsics
 from rnrnav.output import print_result
 
 MAX_SIDE_PX = 4096
@@ -23,19 +24,6 @@ def parse_size(text: str | None) -> tuple[int, int] | None:
     if not (8 <= w <= MAX_SIDE_PX and 8 <= h <= MAX_SIDE_PX):
         raise UserInputError(None, f"--size {text!r}: each side must be 8 to {MAX_SIDE_PX} pixels")
     return w, h
-
-
-def parse_intrinsics(text: str | None) -> tuple[float, float, float, float] | None:
-    """--intrinsics FX,FY,CX,CY (the one syntax of every command that takes intrinsics)."""
-    if text is None:
-        return None
-    try:
-        values = tuple(float(v) for v in text.split(","))
-    except ValueError:
-        values = ()
-    if len(values) != 4 or not all(abs(v) < float("inf") for v in values) or values[0] <= 0 or values[1] <= 0:
-        raise UserInputError(None, f"--intrinsics {text!r} is not FX,FY,CX,CY with positive, finite focal lengths")
-    return values  # type: ignore[return-value]
 
 
 def register(sub: argparse._SubParsersAction) -> None:

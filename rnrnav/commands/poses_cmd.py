@@ -31,7 +31,7 @@ def run(args: argparse.Namespace) -> int:
     from recorders.poses.recovery import PoseRecoveryConfig, recover_poses
 
     r = recover_poses(PoseRecoveryConfig(args.session, args.out, args.method, args.tum, not args.no_odometry,
-                                         overwrite=args.force, rrd=args.rrd))
+                                         overwrite=args.force, rrd=args.rrd, progress=not args.json))
     print_result(args.json, r.to_dict(), lambda: f"{r.method}: tracked {r.tracked} of {r.frames} frames ({len(r.lost)} "
                  f"lost), {r.keyframes} keyframes, {r.loops} loop closures, {r.fps:.1f} frames/s, odometry prior "
                  f"{r.odometry_prior}; wrote {r.out} and {r.tum}")

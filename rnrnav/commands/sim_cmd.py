@@ -31,7 +31,14 @@ def run(args: argparse.Namespace) -> int:
 
     w, h = args.resolution
     config = SimConfig(args.world, args.route, args.seconds, args.seed, w, h)
-    result = record_simulation(config, args.out, args.force, args.color_format)
+    from recorders.live import ProgressLine
+
+    progress = ProgressLine()
+    try:
+        result = record_simulation(config, args.out, args.force, args.color_format,
+                                   None if args.json else progress)
+    finally:
+        progress.done()
     print_result(args.json, result.to_dict(), lambda: (
         f"wrote {result.path}: {result.counts.get('/camera/color/image_raw/compressed', 0)} frames, "
         f"{result.counts.get('/odom', 0)} odometry, {result.bytes_written / 1e6:.1f} MB in {result.wall_time_s:.1f} s"))

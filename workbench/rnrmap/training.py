@@ -22,7 +22,7 @@ import torch.distributed as dist
 import torch.nn.functional as F
 
 from recorders.errors import UserInputError
-from workbench.progress import progress
+from recorders.progress import progress
 from workbench.rnrmap.camera import ray_depth
 from workbench.rnrmap.checkpoint import save_checkpoint
 from workbench.rnrmap.config import ModelConfig
