@@ -6,7 +6,10 @@ import json
 
 import pytest
 
+from pathlib import Path
+
 from workbench.rnrmap.checkpoint import load_checkpoint, shipped
+from workbench.rnrmap.leakage import EVALUATION_DATASETS
 from workbench.rnrmap.config import VARIANTS
 
 
@@ -17,9 +20,10 @@ def test_shipped_checkpoint_loads_and_is_small(variant):
     model, manifest = load_checkpoint(d, expect_variant=variant)
     assert model.config.weighted == (variant in ("weight", "rnrmap++"))
     assert model.config.positional_encoding == (variant in ("pe", "rnrmap++"))
-    # trained on apartments and fr1_rpy only: the evaluation data never
+    # trained on apartments and fr1_rpy only: the evaluation data never (whole names, as the guard matches them)
     sessions = manifest["meta"]["sessions"]
-    assert sessions and not any(s.startswith(("lab", "corridor", "teddy", "s.")) for s in sessions)
+    assert sessions and all(s.startswith(("apt_", "rpy")) for s in sessions), sessions
+    assert not any(EVALUATION_DATASETS.match(Path(s).stem) for s in sessions)
 
 
 def test_build_map_and_eval_render_with_the_shipped_models(sample_session, tmp_path, cli):

@@ -107,3 +107,17 @@ def test_robot_protocol_discrete_actions():
 def test_unknown_world_is_a_user_error(cli, tmp_path):
     code, _, err = cli("sim", "record", "--world", "moon", "--out", tmp_path / "x.mcap")
     assert code == 2 and "unknown world" in err
+
+
+def test_camera_height_and_pitch_for_handheld_training_views(cli, tmp_path):
+    """Training data also needs views from a person's height looking down (fr3_teddy is filmed so)."""
+    out = tmp_path / "hh.mcap"
+    code, _, err = cli("sim", "record", "--world", "apartment:2", "--route", "random", "--seconds", "0.5",
+                       "--resolution", "160x120", "--camera-height", "1.4", "--camera-pitch", "-30", "--out", out)
+    assert code == 0, err
+    with SessionReader(out) as reader:
+        T = next(iter(reader.frames(FrameConfig(require_pose=True)))).T_world_camera
+        assert "camera_height=1.4" in reader.info.source
+    assert abs(T[2, 3] - 1.4) < 0.05
+    # the optical axis points 30 degrees below the horizon
+    assert abs(np.degrees(np.arcsin(-T[2, 2])) - 30) < 2

@@ -6,7 +6,8 @@ that instant, the true camera pose as /ground_truth/pose, and base_link -> camer
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+import math
+from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Iterator
 
@@ -16,6 +17,7 @@ from recorders.errors import UserInputError
 from recorders.messages import CameraSample, ColorSample, DepthSample, PoseSample, Sample, StaticTransformSample
 from recorders.recorder import RecorderConfig, RecordingResult, record
 from recorders.session.info import SessionInfo
+from recorders.sim.jackal import JackalConfig
 from recorders.sim.kinect import KinectConfig
 from recorders.sim.robot import CONTROL_DT_S, PHYSICS_HZ, SimRobot
 from recorders.sim.routes import route_commands
@@ -33,6 +35,8 @@ class SimConfig:
     seed: int = 0
     width: int = 640
     height: int = 480
+    camera_height_m: float | None = None  # None: the Jackal's mast (0.5 m); training data also uses handheld heights
+    camera_pitch_deg: float | None = None  # None: the mast's -3 degrees; negative looks down
 
 
 class SimSource:
@@ -47,12 +51,20 @@ class SimSource:
         kinect = KinectConfig(width=config.width, height=config.height)
         self.kinect = kinect
         start_xy = self.world.sample_free(self.rng, 0.6)
-        self.robot = SimRobot(self.world, (*start_xy, float(self.rng.uniform(-np.pi, np.pi))), config.seed, kinect)
+        jackal = JackalConfig()
+        if config.camera_height_m is not None:
+            jackal = replace(jackal, camera_height_m=float(config.camera_height_m))
+        if config.camera_pitch_deg is not None:
+            jackal = replace(jackal, camera_pitch_rad=math.radians(float(config.camera_pitch_deg)))
+        self.robot = SimRobot(self.world, (*start_xy, float(self.rng.uniform(-np.pi, np.pi))), config.seed, kinect,
+                              jackal)
 
     def info(self) -> SessionInfo:
         c = self.config
         return SessionInfo(source_kind="sim", robot="jackal_sim", camera_model="kinect_v1_sim",
-                           source=f"sim world={c.world} route={c.route} seed={c.seed} {c.width}x{c.height}",
+                           source=f"sim world={c.world} route={c.route} seed={c.seed} {c.width}x{c.height}"
+                                  + (f" camera_height={c.camera_height_m:g}" if c.camera_height_m is not None else "")
+                                  + (f" camera_pitch={c.camera_pitch_deg:g}" if c.camera_pitch_deg is not None else ""),
                            description=f"simulated Jackal in {c.world}, route {c.route}")
 
     def samples(self) -> Iterator[Sample | tuple[Sample, ...]]:

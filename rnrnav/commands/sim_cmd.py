@@ -21,6 +21,9 @@ def register(sub: argparse._SubParsersAction) -> None:
     r.add_argument("--seed", type=int, default=0)
     r.add_argument("--resolution", type=_resolution, default=(640, 480), help="WIDTHxHEIGHT (default 640x480)")
     r.add_argument("--color-format", choices=("jpeg", "png"), default="jpeg")
+    r.add_argument("--camera-height", type=float, default=None,
+                   help="camera height in metres (default: the Jackal's mast, 0.5 m; training data also uses 1.2-1.6)")
+    r.add_argument("--camera-pitch", type=float, default=None, help="camera pitch in degrees, negative looks down (default -3)")
     r.add_argument("--force", action="store_true")
     r.add_argument("--json", action="store_true")
     r.set_defaults(run=run)
@@ -30,7 +33,7 @@ def run(args: argparse.Namespace) -> int:
     from recorders.sim.source import SimConfig, record_simulation
 
     w, h = args.resolution
-    config = SimConfig(args.world, args.route, args.seconds, args.seed, w, h)
+    config = SimConfig(args.world, args.route, args.seconds, args.seed, w, h, args.camera_height, args.camera_pitch)
     from recorders.live import ProgressLine
 
     progress = ProgressLine()

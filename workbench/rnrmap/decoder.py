@@ -83,12 +83,13 @@ class Decoder(nn.Module):
             t = torch.sort(torch.cat([t, t_fine], dim=-1), dim=-1).values
             pts = origin[:, None, None, :] + dirs[:, :, None, :] * t[..., None]
             density, feats = self._field(M, occ, frame, pts)
-        feat, depth, acc, _ = self._composite(density, feats, t, ray_norm)
+        feat, depth, acc, weights = self._composite(density, feats, t, ray_norm)
         img = torch.cat([feat, acc[..., None]], dim=-1).permute(0, 2, 1).reshape(B, -1, h, w)
         rgb = torch.sigmoid(self.to_rgb(img))
         if rgb.shape[-2:] != (height, width):
             rgb = F.pad(rgb, (0, width - rgb.shape[-1], 0, height - rgb.shape[-2]), mode="replicate")
-        return {"rgb": rgb, "depth": depth.view(B, h, w), "opacity": acc.view(B, h, w)}
+        return {"rgb": rgb, "depth": depth.view(B, h, w), "opacity": acc.view(B, h, w),
+                "weights": weights.view(B, h, w, -1), "t": t.view(B, h, w, -1)}
 
     def _stratified(self, B: int, R: int, S: int, device, dtype, jitter: bool) -> torch.Tensor:
         c = self.config

@@ -32,6 +32,7 @@ from workbench.rnrmap.model import RNRMapModel
 from workbench.rnrmap.registration import MapFrame
 
 STATE_FILE = "train_state.pt"
+FREE_SPACE_MARGIN_M = 0.25  # samples this far in front of the observed depth should be empty
 
 
 @dataclass(frozen=True)
@@ -42,6 +43,7 @@ class TrainConfig:
     steps: int = 1500
     lr: float = 1e-3
     depth_weight: float = 0.1
+    free_space_weight: float = 0.0  # penalty on rendering weight in front of the observed surface
     every: int = 3  # frame subsampling of the sessions
     seed: int = 0
     device: str = "cpu"
@@ -89,7 +91,8 @@ def _distributed(device: str) -> tuple[int, int, torch.device]:
 
 
 def example_loss(model: torch.nn.Module, batch: dict[str, torch.Tensor], cfg: ModelConfig,
-                 depth_weight: float) -> tuple[torch.Tensor, dict[str, float], dict[str, torch.Tensor]]:
+                 depth_weight: float, free_space_weight: float = 0.0
+                 ) -> tuple[torch.Tensor, dict[str, float], dict[str, torch.Tensor]]:
     """Build the map from the context frames, render the target crops, compare."""
     centre = batch["ctx_T"][:, :2, 3].mean(dim=0)
     frame = MapFrame.centred_on(float(centre[0]), float(centre[1]), cfg.grid)
@@ -101,6 +104,9 @@ def example_loss(model: torch.nn.Module, batch: dict[str, torch.Tensor], cfg: Mo
     valid = d_obs > 0
     d_loss = (out["depth"] - d_obs).abs()[valid].mean() / cfg.far_m if valid.any() else rgb_loss * 0
     loss = rgb_loss + depth_weight * d_loss
+    if free_space_weight > 0 and valid.any():  # the depth sensor saw through this: no matter there
+        in_front = out["t"] < (d_obs - FREE_SPACE_MARGIN_M)[..., None]
+        loss = loss + free_space_weight * (out["weights"] * in_front).sum(-1)[valid].mean()
     with torch.no_grad():
         psnr = -10 * math.log10(max(1e-10, F.mse_loss(out["rgb"], batch["tgt_rgb"]).item()))
     return loss, {"loss": loss.item(), "rgb_l1": rgb_loss.item(), "depth_l1": float(d_loss.detach()), "psnr": psnr}, out
@@ -152,7 +158,7 @@ def train_autoencoder(config: TrainConfig) -> TrainResult:
         for g in opt.param_groups:
             g["lr"] = sched(step)
         batch = {k: v.to(device) for k, v in sample_example(scenes, rng, config.window).items()}
-        loss, stats, rendered = example_loss(ddp, batch, mcfg, config.depth_weight)
+        loss, stats, rendered = example_loss(ddp, batch, mcfg, config.depth_weight, config.free_space_weight)
         opt.zero_grad(set_to_none=True)
         loss.backward()
         opt.step()
