@@ -277,6 +277,9 @@ def test_jackal_odometry_bag(cli, tmp_path):
         assert r.topic_counts == {topics.ODOM: 3060}  # 50 Hz for 61.2 s
         odom = r.odometry()
         assert odom.stamps_ns[0] == 47_584_000_000 and np.all(np.diff(odom.stamps_ns) > 0)
+    # an odometry-only session has no camera to map: say that, not "has no poses"
+    code, _, err = cli("build-map", tmp_path / "j.mcap", "--out", tmp_path / "j.rnrmap")
+    assert code == 2 and "no camera frames" in err and len(err.strip().splitlines()) == 1
 
 
 def test_nav2_mcap_odometry_and_amcl(cli, tmp_path):
