@@ -42,9 +42,6 @@ class GravityAlignment:
     def apply(self, T_world_camera: np.ndarray) -> np.ndarray:
         return self.T @ T_world_camera
 
-    def apply_points(self, points: np.ndarray) -> np.ndarray:
-        return points @ self.T[:3, :3].T + self.T[:3, 3]
-
     def to_dict(self) -> dict[str, Any]:
         return {"T": self.T.tolist(), "method": self.method, "tilt_deg": round(self.tilt_deg, 3),
                 "floor_points_share": round(self.floor_points_share, 4)}
@@ -101,7 +98,7 @@ def _level_plane_normal(points: np.ndarray, up0: np.ndarray, rng: np.random.Gene
 
 def estimate_alignment(T_world_camera: np.ndarray, points: np.ndarray, seed: int = 0) -> GravityAlignment:
     """From camera poses (N, 4, 4) and depth points (P, 3) in the pose source's frame.
-    Raises UserInputError (path None) when the up direction or the floor cannot be found."""
+    Raises ValueError (saying why) when the up direction or the floor cannot be found."""
     if len(T_world_camera) == 0 or len(points) < 100:
         raise ValueError("too few posed frames or depth points to find the floor")
     ups = -T_world_camera[:, :3, 1]
