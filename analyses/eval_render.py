@@ -23,7 +23,8 @@ from analyses.image_metrics import ImageMetrics
 from analyses.render_report import summary_details, table_markdown, write_grid_png, write_metrics_json
 from recorders.errors import UserInputError
 from recorders.session.reader import SessionReader
-from workbench.mapping import aligned, map_from_frames, posed_frames, session_alignment, to_tensors
+from workbench.mapping import aligned, map_from_frames, posed_frames, to_tensors
+from workbench.rnrmap.gravity import session_alignment
 from recorders.progress import progress
 from workbench.rnrmap.checkpoint import load_checkpoint, shipped
 from workbench.rnrmap.config import VARIANTS
@@ -94,7 +95,7 @@ def eval_render(config: EvalRenderConfig) -> EvalRenderResult:
         for split, idx in splits.items():
             metrics = ImageMetrics.create()
             for i in idx:
-                next(bar, None)
+                next(bar, None)  # one tick per render
                 rgb, depth, K, T = frames[i]
                 _, _, Kt, Tt = to_tensors(rgb, depth, K, T)
                 pred = model.render(S[None], N[None], frame, Kt, Tt, rgb.shape[0], rgb.shape[1])["rgb"][0]
@@ -104,6 +105,8 @@ def eval_render(config: EvalRenderConfig) -> EvalRenderResult:
                     renders.setdefault(variant, []).append((pred * 255 + 0.5).astype(np.uint8))
             results[variant][split] = metrics.summary()
             lpips_reason = results[variant][split].get("lpips_reason")
+        for _ in bar:  # run the bar out, which closes it
+            pass
         timings[variant] = (time.perf_counter() - t_r) / n_renders
     base_results = _baselines(frames, seen, splits, grid_idx, renders)
     frames_count = {k: len(v) for k, v in splits.items()}
@@ -131,9 +134,13 @@ def _baselines(frames: list[tuple], seen: list[int], splits: dict[str, list[int]
             h, w = rgb.shape[:2]
             gt = rgb.astype(np.float32) / 255.0
             src = baselines.nearest(T, seen_poses, exclude=i)
-            s_rgb, s_depth, s_K, s_T = frames[src]
-            preds = {"mean-colour": baselines.constant_image(colour, h, w),
-                     "nearest-seen": baselines.reproject(s_rgb, s_depth, s_K, s_T, K, T, h, w, colour)}
+            flat = baselines.constant_image(colour, h, w)
+            if src is None:  # a single Seen frame: nothing else to warp from
+                warped = flat
+            else:
+                s_rgb, s_depth, s_K, s_T = frames[src]
+                warped = baselines.reproject(s_rgb, s_depth, s_K, s_T, K, T, h, w, colour)
+            preds = {"mean-colour": flat, "nearest-seen": warped}
             for name, pred in preds.items():
                 scores[name].add(pred, gt)
                 if split == "full" and i in grid_idx:

@@ -33,10 +33,10 @@ def pose_distance(T_a: np.ndarray, T_b: np.ndarray) -> float:
     return float(np.linalg.norm(T_a[:3, 3] - T_b[:3, 3])) + ROTATION_WEIGHT_M * angle
 
 
-def nearest(target_T: np.ndarray, candidates: list[tuple[int, np.ndarray]], exclude: int) -> int:
-    """Index of the closest candidate pose other than `exclude`."""
-    best = min((pose_distance(target_T, T), i) for i, T in candidates if i != exclude)
-    return best[1]
+def nearest(target_T: np.ndarray, candidates: list[tuple[int, np.ndarray]], exclude: int) -> int | None:
+    """Index of the closest candidate pose other than `exclude` (None when there is no other)."""
+    others = [(pose_distance(target_T, T), i) for i, T in candidates if i != exclude]
+    return min(others)[1] if others else None
 
 
 def reproject(rgb: np.ndarray, depth_m: np.ndarray, K_src: np.ndarray, T_src: np.ndarray, K_dst: np.ndarray,

@@ -126,7 +126,7 @@ def test_render_refuses_bad_cameras_in_one_line(checkpoints, session, tmp_path, 
     out = tmp_path / "syn.rnrmap"
     assert cli("build-map", session, "--model", checkpoints["rnrmap++"], "--every", "9", "--out", out)[0] == 0
     code, _, err = cli("render", out, "--frame", "0", "--model", checkpoints["rnrmap++"], *args, "--out", tmp_path / "v.png")
-    assert code == 2 and message in err and len(err.strip().splitlines()) <= 2, err
+    assert code == 2 and message in err and len(err.strip().splitlines()) == 1, err
     assert not (tmp_path / "v.png").exists()
 
 

@@ -14,10 +14,9 @@ from recorders.errors import UserInputError
 from recorders.session import topics
 from recorders.session.reader import FrameConfig, SessionReader
 from recorders.progress import progress
-from recorders.pinhole import backproject
 from workbench.rnrmap.camera import standardize
 from workbench.rnrmap.checkpoint import load_checkpoint, model_hash, shipped
-from workbench.rnrmap.gravity import GravityAlignment, alignment_for
+from workbench.rnrmap.gravity import GravityAlignment, session_alignment, world_points
 from workbench.rnrmap.mapfile import OCC_FREE, OCC_OCCUPIED, RNRMap
 from workbench.rnrmap.model import RNRMapModel
 from workbench.rnrmap.registration import MapFrame, normalized
@@ -73,14 +72,6 @@ def posed_frames(reader: SessionReader, pose_source: str, every: int):
         yield rgb, depth, K, f.T_world_camera, f
 
 
-def session_alignment(frames: list[tuple], mode: str, session: Path) -> GravityAlignment:
-    """The gravity alignment of standardised frames (rgb, depth, K, T in the source's frame)."""
-    step = max(1, len(frames) // 60)  # 60 frames are plenty to find the floor
-    Ts = np.array([f[3] for f in frames[::step]])
-    pts = np.concatenate([world_points(f[1], f[2], f[3], stride=4) for f in frames[::step]])
-    return alignment_for(Ts, pts, mode, session)
-
-
 def aligned(frames: list[tuple], alignment: GravityAlignment) -> list[tuple]:
     return [(rgb, depth, K, alignment.apply(T)) for rgb, depth, K, T in frames]
 
@@ -125,11 +116,6 @@ def occupancy_from_points(points: np.ndarray, frame: MapFrame, resolution_m: flo
     occ[iy[floor], ix[floor]] = OCC_FREE
     occ[iy[block], ix[block]] = OCC_OCCUPIED
     return occ, (frame.origin_x, frame.origin_y)
-
-
-def world_points(depth_m: np.ndarray, K: np.ndarray, T: np.ndarray, stride: int = 4) -> np.ndarray:
-    """(P, 3) world points of every `stride`-th valid depth pixel."""
-    return backproject(depth_m[::stride, ::stride], K, T, stride)
 
 
 def outside_share(points: np.ndarray, frame: MapFrame) -> float:

@@ -25,7 +25,7 @@ from workbench.rnrmap.mapfile import RNRMap
 from workbench.rnrmap.model import RNRMapModel
 from workbench.rnrmap.registration import observed
 
-MAX_RAYS = 640 * 480  # rays are cast at fx = fy = 128; beyond this a render would need gigabytes
+MAX_RAYS = 320 * 240  # rays are cast at half the fx = fy = 128 image; beyond this a render needs gigabytes
 FAR_FROM_MAP_M = 2.0
 
 
@@ -73,9 +73,9 @@ def map_alignment(rnr: RNRMap) -> GravityAlignment:
 def render_view(model: RNRMapModel, rnr: RNRMap, T_world_camera: np.ndarray, K: np.ndarray, width: int, height: int) -> np.ndarray:
     """(height, width, 3) uint8 at a pose in the map's world: rendered at fx = fy = 128, resized to the camera."""
     w, h, K_std = standard_size(K, width, height)
-    if w * h > MAX_RAYS:
-        raise UserInputError(None, f"a {width}x{height} camera with fx {K[0, 0]:g} renders {w}x{h} rays at fx = 128, "
-                             f"more than {MAX_RAYS} (memory): use a smaller size or a longer focal length")
+    if (w // 2) * (h // 2) > MAX_RAYS:
+        raise UserInputError(None, f"a {width}x{height} camera with fx {K[0, 0]:g} casts {w // 2}x{h // 2} rays (at half "
+                             f"of fx = 128), more than {MAX_RAYS} (memory): use a smaller size or a longer focal length")
     out = model.render(rnr.S[None], rnr.N[None], rnr.frame, torch.from_numpy(K_std).float()[None],
                        torch.from_numpy(T_world_camera).float()[None], h, w)
     rgb = (out["rgb"][0].permute(1, 2, 0).numpy() * 255 + 0.5).astype(np.uint8)

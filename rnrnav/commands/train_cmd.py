@@ -31,6 +31,8 @@ def register(sub: argparse._SubParsersAction) -> None:
     a.add_argument("--mlp-width", type=int, default=None, help="decoder MLP width (default: the model's, or --init's)")
     a.add_argument("--render-width", type=int, default=None, help="2-D render network width")
     a.add_argument("--targets", type=int, default=4, help="target crops rendered per example")
+    a.add_argument("--gravity", choices=("auto", "keep"), default="auto",
+                   help="as build-map: align each session to z up, floor at 0 (auto) or trust its poses (keep)")
     a.add_argument("--depth-weight", type=float, default=0.1, help="weight of the L1 depth loss (/ far)")
     a.add_argument("--free-space-weight", type=float, default=0.0,
                    help="weight of the penalty on rendering weight in front of the observed depth")
@@ -40,14 +42,19 @@ def register(sub: argparse._SubParsersAction) -> None:
 def run(args: argparse.Namespace) -> int:
     from workbench.rnrmap.training import TrainConfig, train_autoencoder
 
+    from recorders.errors import UserInputError
     from workbench.rnrmap.dataset import WindowConfig
+
+    if args.targets < 1:
+        raise UserInputError(None, f"--targets must be at least 1, got {args.targets}")
 
     overrides = {k: v for k, v in (("mlp_width", args.mlp_width), ("render_width", args.render_width)) if v is not None}
     result = train_autoencoder(TrainConfig(tuple(args.sessions), args.out, args.variant, args.steps, args.lr,
                                            every=args.every, seed=args.seed, device=args.device, threads=args.threads,
                                            rerun=not args.no_rerun, init=args.init, model_overrides=overrides,
                                            window=WindowConfig(targets=args.targets), progress=not args.json,
-                                           depth_weight=args.depth_weight, free_space_weight=args.free_space_weight))
+                                           depth_weight=args.depth_weight, free_space_weight=args.free_space_weight,
+                                           gravity=args.gravity))
     print_result(args.json, result.to_dict(), lambda: (
         f"trained {args.variant} to step {result.steps} in {result.wall_s:.0f} s (from step {result.resumed_from}), "
         f"final loss {result.final_loss:.4f}: {result.out}"))

@@ -30,7 +30,10 @@ def standardize(rgb: np.ndarray, depth_m: np.ndarray, K: np.ndarray,
     return rgb_s, depth_s, K2
 
 
-BLOCK_DEPTH_SPREAD_M = 0.1  # a 2 x 2 block whose valid depths differ more than this straddles an edge
+# A 2 x 2 block whose valid depths differ more than this straddles an edge. Relative, because a floor seen
+# at a grazing angle changes its depth by about z^2 / (f h) per pixel: far floor is no edge.
+BLOCK_DEPTH_SPREAD_REL = 0.05
+BLOCK_DEPTH_SPREAD_M = 0.05
 
 
 def ray_depth(depth_m: torch.Tensor, height: int, width: int) -> torch.Tensor:
@@ -44,7 +47,7 @@ def ray_depth(depth_m: torch.Tensor, height: int, width: int) -> torch.Tensor:
     mean = (d * valid).sum(-1) / n.clamp_min(1)
     hi = torch.where(valid, d, torch.zeros_like(d)).amax(-1)
     lo = torch.where(valid, d, torch.full_like(d, float("inf"))).amin(-1)
-    ok = (n > 0) & (hi - lo <= BLOCK_DEPTH_SPREAD_M)
+    ok = (n > 0) & (hi - lo <= BLOCK_DEPTH_SPREAD_M + BLOCK_DEPTH_SPREAD_REL * mean)
     return torch.where(ok, mean, torch.zeros_like(mean))
 
 

@@ -10,6 +10,7 @@ import torch
 
 from recorders.session.reader import FrameConfig, SessionReader
 from workbench.rnrmap.camera import standardize
+from workbench.rnrmap.gravity import session_alignment
 
 
 @dataclass
@@ -27,21 +28,24 @@ class Scene:
         return int(self.rgb.shape[0])
 
 
-def load_scene(path: str | Path, every: int = 3, pose_source: str = "auto", max_frames: int | None = None) -> Scene:
-    """Every `every`-th posed RGB-D frame of a session, standardised."""
-    rgbs, depths, Ks, Ts = [], [], [], []
+def load_scene(path: str | Path, every: int = 3, pose_source: str = "auto", max_frames: int | None = None,
+               gravity: str = "auto") -> Scene:
+    """Every `every`-th posed RGB-D frame of a session, standardised, in the gravity-aligned world that
+    build-map and eval-render use (so the height and position encodings mean the same at training)."""
+    frames = []
     with SessionReader(path) as reader:
         for f in reader.frames(FrameConfig(pose_source=pose_source, require_pose=True, every=every)):
-            rgb, depth, K = standardize(f.color, f.depth_m, f.K)
-            rgbs.append(torch.from_numpy(np.ascontiguousarray(rgb.transpose(2, 0, 1))))
-            depths.append(torch.from_numpy(depth))
-            Ks.append(torch.from_numpy(K).float())
-            Ts.append(torch.from_numpy(f.T_world_camera).float())
-            if max_frames is not None and len(rgbs) >= max_frames:
+            frames.append(standardize(f.color, f.depth_m, f.K) + (f.T_world_camera,))
+            if max_frames is not None and len(frames) >= max_frames:
                 break
-    if not rgbs:
+    if not frames:
         raise ValueError(f"{path}: no posed RGB-D frames")
-    return Scene(Path(path).stem, torch.stack(rgbs), torch.stack(depths), torch.stack(Ks), torch.stack(Ts))
+    alignment = session_alignment(frames, gravity, path)
+    return Scene(Path(path).stem,
+                 torch.stack([torch.from_numpy(np.ascontiguousarray(rgb.transpose(2, 0, 1))) for rgb, *_ in frames]),
+                 torch.stack([torch.from_numpy(depth) for _, depth, _, _ in frames]),
+                 torch.stack([torch.from_numpy(K).float() for _, _, K, _ in frames]),
+                 torch.stack([torch.from_numpy(alignment.apply(T)).float() for *_, T in frames]))
 
 
 @dataclass(frozen=True)

@@ -21,6 +21,7 @@ from typing import Any
 import numpy as np
 
 from recorders.errors import UserInputError
+from recorders.pinhole import backproject
 
 Z_UP_TOLERANCE_DEG = 3.0  # a frame this close to level is kept unrotated (only the floor height is fixed): the plane fit is good to 1-2 degrees
 MIN_CAMERA_AGREEMENT = 0.5  # |mean of the cameras' up vectors|: below this they point in all directions
@@ -169,3 +170,19 @@ def alignment_for(T_world_camera: np.ndarray, points: np.ndarray, mode: str, ses
     except ValueError as exc:
         raise UserInputError(session, f"{exc}; if its poses are already z-up with the floor at z = 0, "
                              "pass --gravity keep") from None
+
+
+def world_points(depth_m: np.ndarray, K: np.ndarray, T: np.ndarray, stride: int = 4) -> np.ndarray:
+    """(P, 3) world points of every `stride`-th valid depth pixel."""
+    return backproject(depth_m[::stride, ::stride], K, T, stride)
+
+
+def session_alignment(frames: list[tuple], mode: str, session: Any) -> GravityAlignment:
+    """The gravity alignment of a session's frames (rgb, depth, K, T in the pose source's frame): what
+    build-map, eval-render and training all use, so the networks see one world."""
+    if mode == "keep":
+        return GravityAlignment.identity()
+    step = max(1, len(frames) // 60)  # 60 frames are plenty to find the floor
+    Ts = np.array([f[3] for f in frames[::step]])
+    pts = np.concatenate([world_points(f[1], f[2], f[3], stride=4) for f in frames[::step]])
+    return alignment_for(Ts, pts, mode, session)

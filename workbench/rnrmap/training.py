@@ -44,6 +44,7 @@ class TrainConfig:
     lr: float = 1e-3
     depth_weight: float = 0.1
     free_space_weight: float = 0.0  # penalty on rendering weight in front of the observed surface
+    gravity: str = "auto"  # as build-map: "keep" when the sessions' poses are z-up with the floor at 0
     every: int = 3  # frame subsampling of the sessions
     seed: int = 0
     device: str = "cpu"
@@ -127,7 +128,7 @@ def train_autoencoder(config: TrainConfig) -> TrainResult:
         key = Path(path).resolve()
         if key not in loaded:
             try:
-                loaded[key] = load_scene(path, every=config.every)
+                loaded[key] = load_scene(path, every=config.every, gravity=config.gravity)
             except ValueError as exc:
                 raise UserInputError(path, str(exc).split(": ", 1)[-1]) from None
         scenes.append(loaded[key])

@@ -31,8 +31,9 @@ def widen(model: RNRMapModel, mlp_width: int, render_width: int, seed: int = 0) 
     c = model.config
     if mlp_width < c.mlp_width or render_width < c.render_width:
         raise ValueError("widen only grows layers")
-    torch.manual_seed(seed)
-    wide = RNRMapModel(replace(c, mlp_width=mlp_width, render_width=render_width))
+    with torch.random.fork_rng(devices=[]):  # new units' init is seeded here without touching the caller's stream
+        torch.manual_seed(seed)
+        wide = RNRMapModel(replace(c, mlp_width=mlp_width, render_width=render_width))
     old_state = model.state_dict()
     state = wide.state_dict()
     for name, seq in (("decoder.mlp", wide.decoder.mlp), ("decoder.to_rgb", wide.decoder.to_rgb)):
