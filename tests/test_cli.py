@@ -65,3 +65,18 @@ def test_every_subcommand_has_a_description_and_shows_its_defaults(capsys):
                 assert "default" in parser._get_formatter()._get_help_string(action), f"{name} {action.option_strings}"
     sim = build_parser()._subparsers._group_actions[0].choices["sim"]._subparsers._group_actions[0].choices["record"]
     assert "simulated seconds (default: 60.0)" in " ".join(sim.format_help().split())
+
+
+@pytest.mark.parametrize("args, message", [
+    (("--rate", "0"), "argument --rate: must be a frame rate in Hz > 0, got '0'"),
+    (("--rate", "-5"), "argument --rate: must be a frame rate in Hz > 0, got '-5'"),
+    (("--seconds", "-1"), "argument --seconds: must be a number of seconds >= 0 (0 records until Ctrl-C), got '-1'"),
+    (("--resolution", "0x0"), "argument --resolution: resolution must be positive WIDTHxHEIGHT, got '0x0'"),
+])
+def test_record_synthetic_rejects_impossible_values_before_writing(cli, tmp_path, args, message):
+    """--rate 0 was a ZeroDivisionError traceback that left OUT.partial behind; --seconds -1 recorded forever."""
+    out = tmp_path / "live.mcap"
+    code, _, err = cli("record", "synthetic", "--out", out, "--seconds", "1", *args)
+    assert code == 2
+    assert err.strip().splitlines()[-1].endswith(message)
+    assert list(tmp_path.iterdir()) == []

@@ -13,7 +13,29 @@ def _resolution(text: str) -> tuple[int, int]:
         w, h = (int(v) for v in text.lower().split("x"))
     except ValueError:
         raise argparse.ArgumentTypeError(f"resolution must be WIDTHxHEIGHT, got {text!r}") from None
+    if w <= 0 or h <= 0:
+        raise argparse.ArgumentTypeError(f"resolution must be positive WIDTHxHEIGHT, got {text!r}")
     return w, h
+
+
+def _seconds(text: str) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        value = float("nan")
+    if not value >= 0 or value == float("inf"):
+        raise argparse.ArgumentTypeError(f"must be a number of seconds >= 0 (0 records until Ctrl-C), got {text!r}")
+    return value
+
+
+def _rate(text: str) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        value = float("nan")
+    if not 0 < value < float("inf"):
+        raise argparse.ArgumentTypeError(f"must be a frame rate in Hz > 0, got {text!r}")
+    return value
 
 
 def _floats(count: int, what: str):
@@ -44,7 +66,7 @@ def register(sub: argparse._SubParsersAction) -> None:
                          description="Record colour and registered depth from a Kinect v1. Ctrl-C stops cleanly; "
                                      "after a crash, `rnrnav recover S.mcap.partial`. See docs/recording-on-the-jackal.md.")
     _add_common(k)
-    k.add_argument("--seconds", type=float, default=0.0, help="duration; 0 (default) records until Ctrl-C")
+    k.add_argument("--seconds", type=_seconds, default=0.0, help="duration; 0 (default) records until Ctrl-C")
     k.add_argument("--resolution", type=_resolution, default=(640, 480), help="640x480 (default), 320x240 or 160x120")
     k.add_argument("--index", type=int, default=0, help="which Kinect, when several are plugged in")
     k.add_argument("--depth-mode", choices=("registered", "disparity"), default=None,
@@ -55,9 +77,9 @@ def register(sub: argparse._SubParsersAction) -> None:
     k.set_defaults(run=run_kinect)
     s = kinds.add_parser("synthetic", help="a synthetic RGB-D camera on a robot driving a circle (no hardware)")
     _add_common(s)
-    s.add_argument("--seconds", type=float, default=10.0, help="duration; 0 records until Ctrl-C")
+    s.add_argument("--seconds", type=_seconds, default=10.0, help="duration; 0 records until Ctrl-C")
     s.add_argument("--resolution", type=_resolution, default=(640, 480), help="WIDTHxHEIGHT (default 640x480)")
-    s.add_argument("--rate", type=float, default=30.0, help="frame rate (Hz)")
+    s.add_argument("--rate", type=_rate, default=30.0, help="frame rate (Hz)")
     s.set_defaults(run=run)
 
 
