@@ -121,3 +121,19 @@ def test_camera_height_and_pitch_for_handheld_training_views(cli, tmp_path):
     assert abs(T[2, 3] - 1.4) < 0.05
     # the optical axis points 30 degrees below the horizon
     assert abs(np.degrees(np.arcsin(-T[2, 2])) - 30) < 2
+
+
+@pytest.mark.parametrize("args, message", [
+    (("--seconds", "0"), "argument --seconds: must be a number of simulated seconds > 0, got '0'"),
+    (("--seconds", "-1"), "argument --seconds: must be a number of simulated seconds > 0, got '-1'"),
+    (("--camera-height", "-1"), "--camera-height -1: the camera must be above the floor and below the ceiling of lab"),
+    (("--camera-height", "5"), "--camera-height 5: the camera must be above the floor and below the ceiling of lab"),
+    (("--camera-pitch", "200"), "--camera-pitch 200: must be within -90..90 degrees (negative looks down)"),
+])
+def test_impossible_duration_or_camera_is_a_user_error(cli, tmp_path, args, message):
+    """--seconds -1 wrote an empty session; a camera under the floor or above the ceiling recorded without a word."""
+    code, _, err = cli("sim", "record", "--world", "lab", "--seconds", "0.5", "--resolution", "160x120", *args,
+                       "--out", tmp_path / "x.mcap")
+    assert code == 2
+    assert message in err.strip().splitlines()[-1]
+    assert list(tmp_path.iterdir()) == []

@@ -47,6 +47,14 @@ class SimSource:
             raise ValueError(f"unknown route {config.route!r}; expected one of {', '.join(ROUTES)}")
         self.config = config
         self.world = make_world(config.world)
+        if config.camera_height_m is not None:
+            ceiling = float(self.world.vertices[:, 2].max())
+            if not 0.0 < config.camera_height_m < ceiling:
+                raise UserInputError(None, f"--camera-height {config.camera_height_m:g}: the camera must be above the "
+                                           f"floor and below the ceiling of {config.world} (0 < M < {ceiling:g} m)")
+        if config.camera_pitch_deg is not None and not -90.0 <= config.camera_pitch_deg <= 90.0:
+            raise UserInputError(None, f"--camera-pitch {config.camera_pitch_deg:g}: must be within -90..90 degrees "
+                                       "(negative looks down)")
         self.rng = np.random.default_rng(config.seed)
         kinect = KinectConfig(width=config.width, height=config.height)
         self.kinect = kinect
