@@ -79,6 +79,9 @@ class PoseRecoveryResult:
         Path(path).write_text(json.dumps(self.to_dict(), indent=2) + "\n")
 
 
+TRACKED_WARN_SHARE = 0.5  # below this share of frames tracked, the result is said to be poor
+
+
 def write_tum(path: Path, stamps_ns: list[int], poses: list[np.ndarray]) -> Path:
     return write_tum_trajectory(path, Trajectory.from_lists(stamps_ns, poses), "camera-to-world, written by rnrnav poses")
 
@@ -179,5 +182,8 @@ def recover_poses(config: PoseRecoveryConfig) -> PoseRecoveryResult:
     copy_with_poses(config.session, out, samples, {f"rnrnav.poses.{config.method}": stats}, config.overwrite)
     write_tum(tum, [s.stamp_ns for s in samples], [s.T_world_camera for s in samples])
     lost = sorted(set(range(n)) - set(poses))
+    if n and len(poses) < TRACKED_WARN_SHARE * n:
+        warnings.append(f"only {len(poses)} of {n} frames were tracked: too few ORB corners or too little depth "
+                        f"(a 160x120 image has few corners; record at 320x240 or more)")
     return PoseRecoveryResult(out, tum, config.method, n, len(poses), lost, len(track.keyframes), len(track.loops),
                               len(track.relocalised), n / spent if spent > 0 else 0.0, extra, prior, check, warnings)

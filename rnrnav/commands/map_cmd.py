@@ -6,7 +6,7 @@ import argparse
 import sys
 from pathlib import Path
 
-from recorders.errors import UserInputError
+from recorders.errors import UserInputError, require_file
 from rnrnav.arguments import parse_intrinsics
 from rnrnav.output import print_result
 
@@ -79,6 +79,7 @@ def run_render(args: argparse.Namespace) -> int:
     from workbench.rendering import RenderConfig, render_map
 
     size, K = parse_size(args.size), parse_intrinsics(args.intrinsics)
+    require_file(args.map, "map file")  # the input's problem first, then the output's
     if args.out.exists() and not args.force:
         raise UserInputError(args.out, "already exists (pass --force to overwrite it)")
     result = render_map(RenderConfig(args.map, args.out, tuple(args.pose) if args.pose else None, args.model,
