@@ -54,8 +54,8 @@ def test_untracked_frames_get_no_pose(tmp_path, cli):
     code, text, err = cli("poses", session, "--out", tmp_path / "p.mcap", "--json")
     r = json.loads(text)
     assert code == 0 and r["tracked"] + len(r["lost_frames"]) == 6 and r["tracked"] < 6
-    if r["tracked"] < 3:  # a poor result is said so, not passed off as complete
-        assert any("frames were tracked" in w for w in r["warnings"]) and "frames were tracked" in err
+    assert r["tracked"] < 3  # a poor result is said so, not passed off as complete
+    assert any("frames were tracked" in w for w in r["warnings"]) and "frames were tracked" in err
     with SessionReader(tmp_path / "p.mcap") as reader:
         assert reader.topic_counts.get(topics.pose_topic("orb"), 0) == r["tracked"]
 
