@@ -55,12 +55,13 @@ class MergeResult:
     session_range_s: tuple[float, float]
     odometry_range_s: tuple[float, float]
     mount: str = "session"  # where the camera mount came from: session, --mount, or the --mount-from path
+    replaced_odometry: int = 0  # /odom messages the session had before (the bag's replace them)
 
     def to_dict(self) -> dict[str, Any]:
         return {"out": str(self.out), "odometry_messages": self.odometry_messages, "clock_offset_s": self.clock_offset_s,
                 "overlap_s": round(self.overlap_s, 3), "session_range_s": list(self.session_range_s),
                 "odometry_range_s": list(self.odometry_range_s), "mount": self.mount,
-                "source_kind": "merged"}
+                "source_kind": "merged", "replaced_odometry": self.replaced_odometry}
 
     def write_metrics(self, path: str | Path) -> None:
         Path(path).write_text(json.dumps(self.to_dict(), indent=2) + "\n")
@@ -119,6 +120,7 @@ def merge_odometry(config: MergeConfig) -> MergeResult:
         info = reader.info
         session_mount = reader.static_transform()
         tf_stamps = reader.stamps(topics.TF_STATIC)
+        replaced = int(reader.topic_counts.get(topics.ODOM, 0))
     if given is None and is_identity_mount(session_mount):
         raise UserInputError(config.session, f"has no camera mount (its /tf_static is the identity; robot "
                              f"{info.robot!r}): a robot's odometry does not describe this camera's motion. Pass the "
@@ -152,4 +154,4 @@ def merge_odometry(config: MergeConfig) -> MergeResult:
                              "source_kind_before": info.source_kind}}
     copy_with(config.session, config.out, extra, meta, config.overwrite)
     return MergeResult(Path(config.out), len(odom), config.clock_offset_s, overlap / 1e9, (s0 / 1e9, s1 / 1e9),
-                       (o0 / 1e9, o1 / 1e9), mount_origin)
+                       (o0 / 1e9, o1 / 1e9), mount_origin, replaced)

@@ -91,6 +91,10 @@ def test_merge_header_says_merged_and_counts_odom(sample_session, tmp_path, cli)
     assert counts[topics.ODOM] == 3060 and counts[topics.COLOR] == 36
     code, text, _ = cli("inspect", out)
     assert code == 0 and "source merged" in text
+    # merging again replaces the session's own /odom: said, not silent
+    again = tmp_path / "again.mcap"
+    code, _, err = cli("merge", out, "--odom", bag, "--clock-offset", "1341841826", "--out", again)
+    assert code == 0 and "3060 /odom messages were replaced" in err
 
 
 def test_merge_clock_offset_hint_is_the_offset_to_pass(sample_session, tmp_path, cli):

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import sys
 from pathlib import Path
 
 from rnrnav.output import print_result
@@ -38,4 +39,7 @@ def run(args: argparse.Namespace) -> int:
     print_result(args.json, r.to_dict(), lambda: f"wrote {r.out}: {r.odometry_messages} odometry messages, clock "
                  f"offset {r.clock_offset_s:.3f} s, {r.overlap_s:.1f} s overlap with the session, camera mount "
                  f"from {r.mount}")
+    if r.replaced_odometry:
+        print(f"rnrnav: warning: {args.session}: its own {r.replaced_odometry} /odom messages were replaced by the "
+              f"bag's (the input session is unchanged)", file=sys.stderr)
     return 0
