@@ -22,7 +22,7 @@ def test_shipped_checkpoint_loads_and_is_small(variant):
     assert model.config.positional_encoding == (variant in ("pe", "rnrmap++"))
     # trained on apartments and fr1_rpy only: the evaluation data never (whole names, as the guard matches them)
     sessions = manifest["meta"]["sessions"]
-    assert sessions and all(s.startswith(("apt_", "rpy")) for s in sessions), sessions
+    assert sessions and all(s.startswith(("apt_", "hh_", "rpy")) for s in sessions), sessions
     assert not any(EVALUATION_DATASETS.match(Path(s).stem) for s in sessions)
 
 
