@@ -39,6 +39,10 @@ class Parser(argparse.ArgumentParser):
             kwargs["formatter_class"] = DefaultsFormatter
         super().__init__(*args, **kwargs)
 
+    def error(self, message: str):  # type: ignore[override]
+        """A usage mistake is one line (the command and the problem) and exit 2, like every user error."""
+        self.exit(2, f"{self.prog}: error: {message} (see {self.prog} --help)\n")
+
     def add_argument(self, *args, **kwargs) -> argparse.Action:
         action = super().add_argument(*args, **kwargs)
         if not action.help and _has_default(action):

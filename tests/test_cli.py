@@ -78,5 +78,5 @@ def test_record_synthetic_rejects_impossible_values_before_writing(cli, tmp_path
     out = tmp_path / "live.mcap"
     code, _, err = cli("record", "synthetic", "--out", out, "--seconds", "1", *args)
     assert code == 2
-    assert err.strip().splitlines()[-1].endswith(message)
+    assert len(err.strip().splitlines()) == 1 and message in err
     assert list(tmp_path.iterdir()) == []
