@@ -2,7 +2,9 @@
 
 from __future__ import annotations
 
+import argparse
 import math
+from typing import Callable
 
 from recorders.errors import UserInputError
 
@@ -18,3 +20,16 @@ def parse_intrinsics(text: str | None) -> tuple[float, float, float, float] | No
     if len(values) != 4 or not all(math.isfinite(v) for v in values) or values[0] <= 0 or values[1] <= 0:
         raise UserInputError(None, f"--intrinsics {text!r} is not FX,FY,CX,CY with positive, finite focal lengths")
     return values  # type: ignore[return-value]
+
+
+def positive_number(what: str) -> Callable[[str], float]:
+    """An argparse type for a finite number > 0; the error says `must be WHAT > 0, got 'TEXT'`."""
+    def parse(text: str) -> float:
+        try:
+            value = float(text)
+        except ValueError:
+            value = float("nan")
+        if not 0 < value < float("inf"):
+            raise argparse.ArgumentTypeError(f"must be {what} > 0, got {text!r}")
+        return value
+    return parse

@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
+from rnrnav.arguments import positive_number
 from rnrnav.output import print_result
 
 
@@ -25,16 +26,6 @@ def _seconds(text: str) -> float:
         value = float("nan")
     if not value >= 0 or value == float("inf"):
         raise argparse.ArgumentTypeError(f"must be a number of seconds >= 0 (0 records until Ctrl-C), got {text!r}")
-    return value
-
-
-def _rate(text: str) -> float:
-    try:
-        value = float(text)
-    except ValueError:
-        value = float("nan")
-    if not 0 < value < float("inf"):
-        raise argparse.ArgumentTypeError(f"must be a frame rate in Hz > 0, got {text!r}")
     return value
 
 
@@ -79,7 +70,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     _add_common(s)
     s.add_argument("--seconds", type=_seconds, default=10.0, help="duration; 0 records until Ctrl-C")
     s.add_argument("--resolution", type=_resolution, default=(640, 480), help="WIDTHxHEIGHT (default 640x480)")
-    s.add_argument("--rate", type=_rate, default=30.0, help="frame rate (Hz)")
+    s.add_argument("--rate", type=positive_number("a frame rate in Hz"), default=30.0, help="frame rate (Hz)")
     s.set_defaults(run=run)
 
 

@@ -5,18 +5,9 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
+from rnrnav.arguments import positive_number
 from rnrnav.commands.record_cmd import _resolution
 from rnrnav.output import print_result
-
-
-def _duration(text: str) -> float:
-    try:
-        value = float(text)
-    except ValueError:
-        value = float("nan")
-    if not 0 < value < float("inf"):
-        raise argparse.ArgumentTypeError(f"must be a number of simulated seconds > 0, got {text!r}")
-    return value
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -27,7 +18,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     r.add_argument("--world", default="lab", help="lab, corridor or apartment:SEED (training data)")
     r.add_argument("--route", default="survey", choices=("survey", "random", "landmarks"))
     r.add_argument("--out", type=Path, required=True)
-    r.add_argument("--seconds", type=_duration, default=60.0, help="simulated seconds")
+    r.add_argument("--seconds", type=positive_number("a number of simulated seconds"), default=60.0, help="simulated seconds")
     r.add_argument("--seed", type=int, default=0)
     r.add_argument("--resolution", type=_resolution, default=(640, 480), help="WIDTHxHEIGHT (default 640x480)")
     r.add_argument("--color-format", choices=("jpeg", "png"), default="jpeg")
