@@ -91,22 +91,19 @@ def eval_render(config: EvalRenderConfig) -> EvalRenderResult:
         S, N, _ = map_from_frames(model, [frames[i] for i in seen], frame)
         results[variant] = {}
         t_r = time.perf_counter()
-        bar = progress(range(n_renders), n_renders, variant, config.progress)
-        for split, idx in splits.items():
-            metrics = ImageMetrics.create()
-            for i in idx:
-                next(bar, None)  # one tick per render
-                rgb, depth, K, T = frames[i]
-                _, _, Kt, Tt = to_tensors(rgb, depth, K, T)
-                pred = model.render(S[None], N[None], frame, Kt, Tt, rgb.shape[0], rgb.shape[1])["rgb"][0]
-                pred = pred.permute(1, 2, 0).numpy()
-                metrics.add(pred, rgb.astype(np.float32) / 255.0)
-                if split == "full" and i in grid_idx:
-                    renders.setdefault(variant, []).append((pred * 255 + 0.5).astype(np.uint8))
-            results[variant][split] = metrics.summary()
+        jobs = [(split, i) for split, idx in splits.items() for i in idx]
+        metrics = {split: ImageMetrics.create() for split in splits}
+        for split, i in progress(jobs, len(jobs), variant, config.progress):
+            rgb, depth, K, T = frames[i]
+            _, _, Kt, Tt = to_tensors(rgb, depth, K, T)
+            pred = model.render(S[None], N[None], frame, Kt, Tt, rgb.shape[0], rgb.shape[1])["rgb"][0]
+            pred = pred.permute(1, 2, 0).numpy()
+            metrics[split].add(pred, rgb.astype(np.float32) / 255.0)
+            if split == "full" and i in grid_idx:
+                renders.setdefault(variant, []).append((pred * 255 + 0.5).astype(np.uint8))
+        for split in splits:
+            results[variant][split] = metrics[split].summary()
             lpips_reason = results[variant][split].get("lpips_reason")
-        for _ in bar:  # run the bar out, which closes it
-            pass
         timings[variant] = (time.perf_counter() - t_r) / n_renders
     base_results = _baselines(frames, seen, splits, grid_idx, renders)
     frames_count = {k: len(v) for k, v in splits.items()}

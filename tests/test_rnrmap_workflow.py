@@ -162,7 +162,7 @@ def test_eval_render_writes_the_table(checkpoints, session, tmp_path, cli):
 
 
 def test_data_parallel_replicas_hold_identical_weights(session, tmp_path):
-    env = {**os.environ, "RNRNAV_BACKEND": "gloo", "OMP_NUM_THREADS": "1", "MASTER_ADDR": "127.0.0.1"}
+    env = {**os.environ, "OMP_NUM_THREADS": "1", "MASTER_ADDR": "127.0.0.1"}
     torchrun = Path(sys.executable).with_name("torchrun")
     proc = subprocess.run([str(torchrun), "--nproc_per_node=2", "--master_addr=127.0.0.1", "--master_port=29533",
                            str(REPO / "tests" / "helpers" / "ddp_train.py"), str(tmp_path / "ddp"), str(session)],

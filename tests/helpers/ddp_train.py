@@ -1,11 +1,9 @@
 """Run under torchrun by tests: a few data-parallel steps of a tiny model (gloo on CPU)."""
 
-import os
 import sys
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[2]))
-os.environ.setdefault("RNRNAV_BACKEND", "gloo")
 
 from tests.helpers.tiny_model import TINY  # noqa: E402
 from workbench.rnrmap.training import TrainConfig, train_autoencoder  # noqa: E402
