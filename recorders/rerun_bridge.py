@@ -168,3 +168,31 @@ def log_keyframes(rec: Any, name: str, positions: np.ndarray) -> None:
     rec.log(f"{TRAJECTORY}/{name}/keyframes", rr.Points3D(np.asarray(positions, dtype=np.float32), radii=0.03,
                                                           colors=[TRAJECTORY_COLORS.get(name, DEFAULT_TRAJECTORY_COLOR)]),
             static=True)
+
+
+# --- localization replays -----------------------------------------------------------------------
+
+LOCALIZATION = "world/localization"
+LOCALIZATION_PLOTS = "localization"
+
+
+def log_localization_step(rec: Any, stamp_ns: int, index: int, estimate: np.ndarray, truth: np.ndarray,
+                          error_m: float, error_deg: float, particles: np.ndarray | None = None,
+                          weights: np.ndarray | None = None, heatmap: np.ndarray | None = None) -> None:
+    """One replayed frame: estimate and truth on the floor (arrows along the heading), particles coloured by
+    weight, the heatmap (best heading per cell) as an image, the errors as time series."""
+    rr = _rr()
+    set_frame_time(rec, stamp_ns, index)
+    for name, pose, colour in (("estimate", estimate, (60, 140, 240)), ("ground_truth", truth, (40, 200, 80))):
+        origin = [[pose[0], pose[1], 0.02]]
+        rec.log(f"{LOCALIZATION}/{name}", rr.Arrows3D(origins=origin, vectors=[[0.4 * np.cos(pose[2]), 0.4 * np.sin(pose[2]), 0]],
+                                                      colors=[colour]))
+    if particles is not None and weights is not None:
+        w = weights / max(float(weights.max()), 1e-12)
+        colours = np.column_stack([255 * w, 80 + 0 * w, 255 * (1 - w)]).astype(np.uint8)
+        pts = np.column_stack([particles[:, :2], np.full(len(particles), 0.01)]).astype(np.float32)
+        rec.log(f"{LOCALIZATION}/particles", rr.Points3D(pts, colors=colours, radii=0.03))
+    if heatmap is not None:
+        rec.log(f"{LOCALIZATION_PLOTS}/heatmap", rr.DepthImage(heatmap, colormap="turbo"))
+    rec.log(f"{LOCALIZATION_PLOTS}/error_m", rr.Scalars(float(error_m)))
+    rec.log(f"{LOCALIZATION_PLOTS}/error_deg", rr.Scalars(float(error_deg)))

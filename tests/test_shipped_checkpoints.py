@@ -36,3 +36,18 @@ def test_build_map_and_eval_render_with_the_shipped_models(sample_session, tmp_p
     for variant in VARIANTS:
         full = metrics["variants"][variant]["full"]
         assert 8.0 < full["psnr"] < 40.0 and 0.0 < full["ssim"] < 1.0
+
+
+@pytest.mark.parametrize("variant", ("rnrmap", "rnrmap++"))
+def test_shipped_localizer_reads_the_shipped_encoder_and_is_small(variant):
+    from workbench.localization.checkpoint import WEIGHTS, load_localizer, shipped_localizer
+    from workbench.rnrmap.checkpoint import model_hash
+
+    d = shipped_localizer(variant)
+    assert (d / WEIGHTS).stat().st_size < 10 * 1024 * 1024
+    net, manifest = load_localizer(d)
+    _, encoder = load_checkpoint(shipped(variant), expect_variant=variant)
+    assert manifest["encoder"] == {"variant": variant, "model_sha256": model_hash(encoder)}
+    sessions = manifest["meta"]["sessions"]
+    assert sessions and all(s.startswith(("apt_", "hh_", "rpy")) for s in sessions), sessions
+    assert not any(EVALUATION_DATASETS.match(Path(s).stem) for s in sessions)

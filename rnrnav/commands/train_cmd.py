@@ -37,6 +37,36 @@ def register(sub: argparse._SubParsersAction) -> None:
     a.add_argument("--free-space-weight", type=float, default=0.0,
                    help="weight of the penalty on rendering weight in front of the observed depth")
     a.set_defaults(run=run)
+    loc = kinds.add_parser("localizer", help="the correlation localizer on a frozen encoder (resumable)",
+                           description="Train F_k, F_q and F_E of the correlation localizer by cross-entropy "
+                           "against the true cell and heading, the encoder frozen. Never on lab, corridor or "
+                           "tum_fr3_teddy. An existing run in --out resumes.",
+                           formatter_class=argparse.ArgumentDefaultsHelpFormatter)
+    loc.add_argument("--encoder", type=Path, required=True, help="RNR-Map checkpoint directory whose codes it reads")
+    loc.add_argument("--sessions", type=Path, nargs="+", required=True, help="training sessions")
+    loc.add_argument("--out", type=Path, required=True, help="checkpoint directory; an existing run there resumes")
+    loc.add_argument("--steps", type=int, default=2000)
+    loc.add_argument("--lr", type=float, default=1e-3)
+    loc.add_argument("--batch", type=int, default=4, help="queries per step")
+    loc.add_argument("--angles", type=int, default=36, help="R, discrete headings")
+    loc.add_argument("--every", type=int, default=3, help="use every n-th frame of the sessions")
+    loc.add_argument("--seed", type=int, default=0)
+    loc.add_argument("--threads", type=int, default=0, help="torch threads (0: default)")
+    loc.add_argument("--json", action="store_true", help="print the result as JSON")
+    loc.set_defaults(run=run_localizer)
+
+
+def run_localizer(args: argparse.Namespace) -> int:
+    from workbench.localization.training import LocalizerTrainConfig, train_localizer
+
+    result = train_localizer(LocalizerTrainConfig(tuple(args.sessions), args.encoder, args.out, args.steps, args.lr,
+                                                  args.batch, args.every, angles=args.angles, seed=args.seed,
+                                                  threads=args.threads, progress=not args.json))
+    print_result(args.json, result, lambda: (
+        f"trained the localizer to step {result['steps']} in {result['wall_s']:.0f} s (from step "
+        f"{result['resumed_from']}); last 50 steps: loss {result['final']['loss']}, argmax error "
+        f"{result['final']['err_m']} m / {result['final']['err_deg']} deg: {result['out']}"))
+    return 0
 
 
 def run(args: argparse.Namespace) -> int:

@@ -1,0 +1,135 @@
+"""Localization speed on this machine's cores (not a test).
+
+    .venv/bin/python benchmarks/bench_localize.py [--frames 30] [--json OUT.json]
+
+Input: the shipped 36-frame fr3_teddy sample, imported and mapped (shipped rnrmap++ encoder and localizer)
+at run time. Timed, all in this process on the same frames:
+- the tracking step of rnrmap++-pf (encode the frame, query map, rotations, F_q, correlation in a window
+  around the cloud, filter update); goal at most 34 ms median (the paper's GPU figure);
+- the same step with the correlation done directly (a grouped conv2d of every heading over the whole map):
+  goal ours at least 5x faster;
+- a locnerf step (the paper: 69x slower than RNR-Nav);
+- the tracking and the global (FFT) step on maps of 64, 128 and 256 cells a side (tracking should not grow).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+import torch
+
+REPO = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(REPO))
+
+from rnrnav.cli import main as rnrnav  # noqa: E402
+from workbench.localization.checkpoint import load_localizer, shipped_localizer  # noqa: E402
+from workbench.localization.correlation import correlate_direct  # noqa: E402
+from workbench.localization.heatmap import Heatmap  # noqa: E402
+from workbench.localization.localizer import CorrelationLocalizer  # noqa: E402
+from workbench.localization.methods import CorrelationFilter, LocNeRF  # noqa: E402
+from workbench.localization.query import rotated_queries  # noqa: E402
+from workbench.localization.replay import LocalizeConfig, load_resources, read_replay  # noqa: E402
+from workbench.rnrmap.config import GridConfig  # noqa: E402
+from workbench.rnrmap.mapfile import RNRMap  # noqa: E402
+from workbench.rnrmap.registration import MapFrame  # noqa: E402
+
+GOAL_MS = 34.0
+SAMPLE = REPO / "samples" / "tum_fr3_teddy_36"
+
+
+class DirectLocalizer(CorrelationLocalizer):
+    """The reference: every heading correlated over the whole map by a grouped conv2d, every frame."""
+
+    def window_heatmap(self, query, lo_xy, hi_xy, centre_yaw, half_width_yaw):
+        qf = self.net.query_features(*rotated_queries(*query, self.angles))
+        return Heatmap(self.net.logits(correlate_direct(self.key, qf)) + self.penalty, 0, 0, 0, self.R, self.frame)
+
+
+def resized(m: RNRMap, cells: int) -> RNRMap:
+    """The map's centre cut out or zero-padded to cells x cells (same cell size and world placement)."""
+    U = m.frame.grid.size_u
+    off = (U - cells) // 2
+    M = torch.zeros(m.M.shape[0], cells, cells)
+    N = torch.zeros(cells, cells)
+    src = slice(max(off, 0), max(off, 0) + min(U, cells))
+    dst = slice(max(-off, 0), max(-off, 0) + min(U, cells))
+    M[:, dst, dst], N[dst, dst] = m.M[:, src, src], m.N[src, src]
+    s = m.frame.grid.cell_m
+    frame = MapFrame(m.frame.origin_x + off * s, m.frame.origin_y + off * s, GridConfig(cells, cells, s))
+    return RNRMap(M, N, frame, m.occupancy, m.occupancy_origin, m.occupancy_resolution_m, m.info)
+
+
+def time_steps(method, replay, frames: int) -> list[float]:
+    method.start(replay.observations[0], replay.truth[0])
+    out = []
+    for k in range(1, min(frames, len(replay.observations))):
+        t0 = time.perf_counter()
+        method.step(replay.observations[k], replay.increments[k])
+        out.append(1000 * (time.perf_counter() - t0))
+    return out[2:] or out  # the first steps warm caches
+
+
+@torch.no_grad()
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--frames", type=int, default=30)
+    ap.add_argument("--json", type=Path)
+    args = ap.parse_args(argv)
+    with tempfile.TemporaryDirectory() as tmp:
+        session, mp = Path(tmp) / "sample.mcap", Path(tmp) / "sample.rnrmap"
+        assert rnrnav(["import", "tum", str(SAMPLE), "--out", str(session), "--json"]) == 0
+        assert rnrnav(["build-map", str(session), "--out", str(mp), "--every", "3", "--json"]) == 0
+        cfg = LocalizeConfig(session, mp, Path(tmp) / "run")
+        rnrmap, gravity, encoder, _ = load_resources(cfg)
+        replay = read_replay(cfg, gravity)
+    net, _ = load_localizer(shipped_localizer("rnrmap++"))
+    rng = np.random.default_rng(0)
+    n_p = 300
+    results: dict = {"threads": torch.get_num_threads(), "particles": n_p, "frames": args.frames}
+    ours = time_steps(CorrelationFilter(CorrelationLocalizer(encoder, net, rnrmap), n_p, rng), replay, args.frames)
+    direct = time_steps(CorrelationFilter(DirectLocalizer(encoder, net, rnrmap), n_p, rng), replay, args.frames)
+    locnerf = time_steps(LocNeRF(encoder, rnrmap, n_p, rng), replay, min(args.frames, 12))
+    med = float(np.median(ours))
+    results.update({"step_ms_median": round(med, 2), "step_ms_p95": round(float(np.percentile(ours, 95)), 2),
+                    "direct_step_ms_median": round(float(np.median(direct)), 2),
+                    "locnerf_step_ms_median": round(float(np.median(locnerf)), 2),
+                    "speedup_vs_direct": round(float(np.median(direct)) / med, 2),
+                    "speedup_vs_locnerf": round(float(np.median(locnerf)) / med, 2)})
+    sizes = {}
+    for cells in (64, 128, 256):
+        m = resized(rnrmap, cells)
+        loc = CorrelationLocalizer(encoder, net, m)
+        track = time_steps(CorrelationFilter(loc, n_p, rng), replay, args.frames)
+        query = loc.encode(replay.observations[1].rgb, replay.observations[1].depth, replay.observations[1].K,
+                           replay.observations[1].T)
+        glob = []
+        for _ in range(5):
+            t0 = time.perf_counter()
+            loc.global_heatmap(query)
+            glob.append(1000 * (time.perf_counter() - t0))
+        sizes[str(cells)] = {"tracking_ms_median": round(float(np.median(track)), 2),
+                             "global_fft_ms_median": round(float(np.median(glob)), 2)}
+    results["map_sizes"] = sizes
+    print(f"threads {results['threads']}, {n_p} particles, frames of the shipped teddy sample")
+    print(f"rnrmap++-pf tracking step: {med:.1f} ms median, {results['step_ms_p95']:.1f} ms p95 "
+          f"(goal <= {GOAL_MS:.0f} ms: {'PASS' if med <= GOAL_MS else 'BELOW'})")
+    print(f"direct conv2d correlation step: {results['direct_step_ms_median']:.1f} ms -> ours {results['speedup_vs_direct']:.1f}x "
+          f"faster (goal >= 5x: {'PASS' if results['speedup_vs_direct'] >= 5 else 'BELOW'})")
+    print(f"locnerf step: {results['locnerf_step_ms_median']:.1f} ms -> ours {results['speedup_vs_locnerf']:.1f}x faster "
+          f"(paper: 69x)")
+    for cells, v in sizes.items():
+        print(f"map {cells} x {cells} cells: tracking {v['tracking_ms_median']:.1f} ms, global search (FFT) "
+              f"{v['global_fft_ms_median']:.1f} ms")
+    if args.json:
+        args.json.write_text(json.dumps(results, indent=2) + "\n")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

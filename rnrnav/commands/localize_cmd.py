@@ -1,0 +1,93 @@
+"""`rnrnav localize SESSION --map MAP [--method M] --out RUN/` and `rnrnav localize-table SESSION... --out DIR`."""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+from rnrnav.output import print_result
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    from workbench.localization.methods import METHODS
+    from workbench.localization.replay import DEFAULT_ODOM_NOISE
+
+    p = sub.add_parser("localize", help="replay a session against a map and score a localization method",
+                       description="Replay a recorded session against a map: per frame a pose estimate (x, y, heading "
+                       "in the map's gravity-aligned world), scored against the session's pose source. Writes "
+                       "RUN/metrics.json, trajectory.tum, errors.csv and localize.rrd.")
+    p.add_argument("session", type=Path)
+    p.add_argument("--map", type=Path, required=True, help="map (.rnrmap) from `rnrnav build-map`")
+    p.add_argument("--method", default="rnrmap++-pf", choices=METHODS,
+                   help="rnrmap++-pf is RNR-Nav; odometry is dead reckoning from the start (the baseline)")
+    p.add_argument("--out", type=Path, required=True, help="run directory")
+    p.add_argument("--every", type=int, default=1, help="localize every n-th frame")
+    p.add_argument("--max-frames", type=int, help="stop after this many frames")
+    p.add_argument("--localizer", type=Path, help="localizer checkpoint (default: the shipped one of the map's encoder)")
+    p.add_argument("--encoder", type=Path, help="encoder checkpoint the map was built with (default: the shipped one)")
+    p.add_argument("--odom-noise", type=float, default=DEFAULT_ODOM_NOISE,
+                   help="without /odom: ground-truth increments with this relative noise (std per increment: "
+                   "share of the translation in x, y; of the rotation + 0.1 rad per metre in yaw)")
+    p.add_argument("--start", type=float, nargs=3, metavar=("X", "Y", "YAW"),
+                   help="start pose in the map's world (m, m, rad); default: global search for the filters, "
+                   "the true first pose for odometry and optim")
+    p.add_argument("--kidnap-at", type=float, metavar="T", help="teleport the robot once, T seconds into the run")
+    p.add_argument("--angles", type=int, help="R, discrete headings (default: the localizer's, 36)")
+    p.add_argument("--pose-source", default="auto", help="what the estimate is scored against")
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--no-rrd", action="store_true", help="do not write localize.rrd")
+    p.add_argument("--force", action="store_true", help="overwrite an earlier run in --out")
+    p.add_argument("--json", action="store_true", help="print metrics.json")
+    p.set_defaults(run=run)
+
+    t = sub.add_parser("localize-table", help="every method on every session: the Table II analog",
+                       description="Run every localization method on every session and write the Markdown analog of "
+                       "Table II (paper's figures beside ours) and localize_table.json. Protocol 'paper': the map "
+                       "from a uniform 10 %% of each session's frames, every --every-th frame localized; protocol "
+                       "'robot': SESSION=SURVEY:ROUTE pairs, the map from the survey, the route localized with its /odom.")
+    t.add_argument("sessions", nargs="+", help="sessions (protocol paper) or SURVEY:ROUTE pairs (protocol robot)")
+    t.add_argument("--protocol", choices=("paper", "robot"), default="paper")
+    t.add_argument("--out", type=Path, required=True)
+    t.add_argument("--methods", nargs="+", default=list(METHODS), choices=METHODS)
+    t.add_argument("--every", type=int, default=1, help="localize every n-th frame")
+    t.add_argument("--render-every", type=int, default=5,
+                   help="locnerf and optim (renderer in the loop) localize every n-th of those frames")
+    t.add_argument("--max-frames", type=int, help="at most this many frames per session")
+    t.add_argument("--seed", type=int, default=0)
+    t.add_argument("--kidnap-at", type=float, metavar="T", help="also run rnrmap++-pf kidnapped T seconds in")
+    t.add_argument("--force", action="store_true", help="redo runs that already have metrics.json")
+    t.add_argument("--json", action="store_true")
+    t.set_defaults(run=run_table)
+
+
+def run(args: argparse.Namespace) -> int:
+    from workbench.localization.replay import LocalizeConfig, localize
+
+    m = localize(LocalizeConfig(args.session, args.map, args.out, args.method, args.every, args.localizer, args.encoder,
+                                args.odom_noise, args.seed, tuple(args.start) if args.start else None, args.kidnap_at,
+                                args.angles, args.max_frames, args.pose_source, not args.no_rrd, args.force,
+                                progress=not args.json))
+
+    def text() -> str:
+        line = (f"{m['method']} on {Path(m['session']).name}: {m['frames']} frames, position error {m['e_dist_m']:.3f} m, "
+                f"heading error {m['e_ori_deg']:.1f} deg, robustness rate {100 * m['rr']:.1f} %, step "
+                f"{m['step_ms_median']:.1f} ms median: {args.out}/metrics.json")
+        if "kidnap" in m:
+            k = m["kidnap"]
+            line += (f"\nkidnapped at frame {k['at_frame']} ({k['distance_m']} m): "
+                     + (f"recovered after {k['frames_to_recover']} frames" if k["frames_to_recover"] is not None
+                        else "not recovered"))
+        return line
+
+    print_result(args.json, m, text)
+    return 0
+
+
+def run_table(args: argparse.Namespace) -> int:
+    from analyses.localize_table import TableConfig, localize_table
+
+    result = localize_table(TableConfig(tuple(args.sessions), args.out, args.protocol, tuple(args.methods), args.every,
+                                        args.render_every, args.max_frames, args.seed, args.force, args.kidnap_at,
+                                        progress=not args.json))
+    print_result(args.json, result, lambda: f"wrote {result['markdown']} ({len(result['runs'])} runs)")
+    return 0

@@ -1,0 +1,189 @@
+"""The correlation localizer's geometry, the fast correlations, the particle filter and its recovery."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+import torch
+
+from workbench.localization.correlation import KeySpectrum, correlate_direct, correlate_window
+from workbench.localization.heatmap import Heatmap
+from workbench.localization.particle_filter import (FilterConfig, MotionNoise, ParticleFilter, sample_motion, systematic_resample,
+                                                    weighted_mean)
+from workbench.localization.pose2d import between, compose, egocentric, planar_pose
+from workbench.localization.replay import Replay, frames_to_recover, kidnapped
+from workbench.rnrmap.config import GridConfig
+from workbench.rnrmap.registration import MapFrame
+
+
+def test_fft_and_window_correlation_give_the_direct_grouped_conv2d_scores():
+    torch.manual_seed(0)
+    key, query = torch.randn(16, 70, 64), torch.randn(9, 16, 32, 32)
+    direct = correlate_direct(key, query)
+    assert direct.shape == (9, 70, 64)
+    fft = KeySpectrum(key, 32).correlate(query)
+    assert torch.allclose(fft, direct, atol=1e-3 * direct.abs().max())
+    for u0, v0 in ((10, 12), (-3, 50), (60, -2)):  # windows inside and across the map's edges
+        win = correlate_window(key, query, u0, v0, 14, 11)
+        iu, iv = max(u0, 0), max(v0, 0)
+        ref = direct[:, iu:u0 + 14, iv:v0 + 11]
+        assert torch.allclose(win[:, iu - u0:iu - u0 + ref.shape[1], iv - v0:iv - v0 + ref.shape[2]], ref,
+                              atol=1e-3 * direct.abs().max())
+
+
+def test_a_frame_registered_egocentrically_and_rotated_matches_its_own_world_map(sample_session):
+    """The chain query map -> eq. 7 rotation -> correlation lands on the camera's cell and heading bin,
+    with the raw codes as features (no learned network in the way)."""
+    from workbench.localization.query import headings, query_map, rotated_queries
+    from workbench.rnrmap.checkpoint import load_checkpoint, shipped
+    from workbench.rnrmap.dataset import load_scene
+    from workbench.rnrmap.registration import normalized, observed
+
+    enc, _ = load_checkpoint(shipped("rnrmap++"))
+    scene = load_scene(sample_session, every=6)
+    for k in range(0, scene.rgb.shape[0], 2):
+        rgb, T = scene.rgb[k:k + 1].float() / 255, scene.T[k].double().numpy()
+        x, y, yaw = planar_pose(T)
+        frame = MapFrame.centred_on(x + 1.3, y - 0.7, enc.config.grid)
+        with torch.no_grad():
+            S, N = enc.local_maps(rgb, scene.depth[k:k + 1], scene.K[k:k + 1], scene.T[k:k + 1], frame)
+            M_q, N_q = query_map(enc, rgb, scene.depth[k:k + 1], scene.K[k:k + 1], T)
+            M_r, N_r = rotated_queries(M_q, N_q, headings(36))
+            scores = KeySpectrum(normalized(S, N)[0] * observed(N[0]), 32).correlate(M_r * observed(N_r)[:, None])
+        r, rest = divmod(int(scores.argmax()), 128 * 128)
+        i, j = divmod(rest, 128)
+        cu, cv = frame.cell_coords(torch.tensor([x, y])).tolist()
+        assert abs(i - cu) <= 2.5 and abs(j - cv) <= 2.5
+        assert abs((r * 10 - math.degrees(yaw) + 180) % 360 - 180) <= 15
+
+
+def test_planar_pose_and_the_egocentric_camera():
+    yaw = 0.7
+    T = np.eye(4)
+    c, s = math.cos(yaw), math.sin(yaw)
+    # optical frame (x right, y down, z forward) of a level camera heading `yaw`, 0.5 m up
+    T[:3, :3] = np.column_stack([[s, -c, 0], [0, 0, -1], [c, s, 0]])
+    T[:3, 3] = [2.0, -1.0, 0.5]
+    assert np.allclose(planar_pose(T), [2.0, -1.0, yaw])
+    E = egocentric(T)
+    assert np.allclose(planar_pose(E), [0, 0, 0]) and E[2, 3] == pytest.approx(0.5)
+    a, b = np.array([1.0, 2.0, 3.0]), np.array([-0.5, 4.0, -2.9])
+    assert np.allclose(compose(a, between(a, b)), b)
+
+
+def test_motion_model_is_centred_on_the_odometry_and_spreads_with_distance():
+    rng = np.random.default_rng(0)
+    start = np.tile([1.0, 1.0, math.pi / 2], (4000, 1))
+    d = np.array([0.5, 0.0, 0.2])
+    moved = sample_motion(start, d, MotionNoise(0.05, 0.05, 0.05, 0.05), rng)
+    assert np.allclose(weighted_mean(moved, np.full(4000, 1 / 4000)), compose(start[0], d), atol=0.02)
+    far = sample_motion(start, np.array([2.0, 0, 0]), MotionNoise(0.05, 0.05, 0.05, 0.05), rng)
+    assert far[:, :2].std(0).sum() > 2 * moved[:, :2].std(0).sum()
+    back = sample_motion(start, np.array([-0.5, 0, 0]), MotionNoise(0.01, 0.01, 0.01, 0.01), rng)
+    assert np.allclose(back[:, :2].mean(0), [1.0, 0.5], atol=0.02)  # backwards is not half a turn
+
+
+def test_systematic_resampling_and_the_circular_mean():
+    rng = np.random.default_rng(1)
+    w = np.array([0.7, 0.1, 0.1, 0.1])
+    counts = np.bincount(systematic_resample(np.repeat(w, 250) / 250, rng) // 250, minlength=4)
+    assert counts[0] == pytest.approx(700, abs=2)
+    p = np.array([[0, 0, math.radians(179)], [2, 0, math.radians(-179)]])
+    est = weighted_mean(p, np.array([0.5, 0.5]))
+    assert est[0] == pytest.approx(1.0) and abs(abs(est[2]) - math.pi) < 1e-6
+
+
+def _peak(frame: MapFrame, pose: tuple[float, float, float], R: int = 36, height: float = 12.0) -> Heatmap:
+    """A heatmap with one Gaussian peak at pose (the placement a perfect localizer would score best)."""
+    U, V = frame.grid.size_u, frame.grid.size_v
+    s = frame.grid.cell_m
+    i = (pose[0] - frame.origin_x) / s
+    j = (pose[1] - frame.origin_y) / s
+    r = pose[2] / (2 * math.pi / R)
+    uu, vv = torch.meshgrid(torch.arange(U, dtype=torch.float32), torch.arange(V, dtype=torch.float32), indexing="ij")
+    rr = torch.arange(R, dtype=torch.float32)[:, None, None]
+    dr = torch.remainder(rr - r + R / 2, R) - R / 2
+    logits = height * torch.exp(-((uu - i) ** 2 + (vv - j) ** 2) / 8 - dr ** 2 / 2)
+    return Heatmap(logits, 0, 0, 0, R, frame)
+
+
+class FakeLocalizer:
+    """Stands in for CorrelationLocalizer: the heatmap of wherever the robot truly is."""
+
+    def __init__(self, frame: MapFrame) -> None:
+        self.frame = frame
+        self.where = (0.0, 0.0, 0.0)
+
+    def encode(self, *args):
+        return None
+
+    def global_heatmap(self, query):
+        return _peak(self.frame, self.where)
+
+    def window_heatmap(self, query, lo, hi, yaw, half):
+        H = _peak(self.frame, self.where)
+        s = self.frame.grid.cell_m
+        u0, v0 = int((lo[0] - self.frame.origin_x) / s), int((lo[1] - self.frame.origin_y) / s)
+        u1, v1 = int((hi[0] - self.frame.origin_x) / s) + 2, int((hi[1] - self.frame.origin_y) / s) + 2
+        return Heatmap(H.logits[:, u0:u1, v0:v1], u0, v0, 0, H.R, self.frame)
+
+    def window_cells(self, lo, hi):
+        s = self.frame.grid.cell_m
+        return int(((hi[0] - lo[0]) / s + 3) * ((hi[1] - lo[1]) / s + 3))
+
+
+def test_the_filter_tracks_then_finds_a_kidnapped_robot_again():
+    errors = _kidnap_errors(FilterConfig())
+    assert frames_to_recover(np.array(errors), 0) == 0
+    without_recovery = _kidnap_errors(FilterConfig(recovery_drop=math.inf))
+    assert min(without_recovery) > 2.0  # what recovery is for: the plain filter stays where it was
+
+
+def _kidnap_errors(cfg) -> list[float]:
+    from workbench.localization.methods import CorrelationFilter, Observation
+
+    frame = MapFrame(-8.0, -8.0, GridConfig(64, 64, 0.25))
+    loc = FakeLocalizer(frame)
+    pf = CorrelationFilter(loc, 300, np.random.default_rng(0), cfg)
+    obs = Observation(None, None, None, np.eye(4))
+    pose = np.array([-3.0, -2.0, 0.3])
+    loc.where = tuple(pose)
+    assert np.hypot(*(pf.start(obs, None).estimate[:2] - pose[:2])) < 0.3  # global initialisation
+    step = np.array([0.1, 0.0, 0.02])
+    for _ in range(15):
+        pose = compose(pose, step)
+        loc.where = tuple(pose)
+        est = pf.step(obs, step).estimate
+        assert np.hypot(*(est[:2] - pose[:2])) < 0.3
+    pose = np.array([4.0, 3.0, -2.0])  # carried off, the odometry says nothing
+    loc.where = tuple(pose)
+    first = pf.step(obs, np.zeros(3))
+    if math.isfinite(cfg.recovery_drop):
+        assert first.info["injected"] > 0 and first.info["search"] == "global"  # the match collapsed: look everywhere
+    return [np.hypot(*(pf.step(obs, np.zeros(3)).estimate[:2] - pose[:2])) for _ in range(10)]
+
+
+def test_heatmap_reads_probabilities_at_particles_inside_and_outside_a_window():
+    frame = MapFrame(0.0, 0.0, GridConfig(32, 32, 0.25))
+    logits = torch.zeros(3, 4, 5)
+    logits[1, 2, 3] = 5.0
+    H = Heatmap(logits, 10, 20, 35, 36, frame)  # headings 350, 0, 10 degrees
+    lp = H.log_probs()
+    at = H.log_prob_at(np.array([[12 * 0.25, 23 * 0.25, 0.0], [12.5 * 0.25, 23 * 0.25, 0.0], [0.0, 0.0, 0.0]]))
+    assert at[0] == pytest.approx(lp[1, 2, 3])
+    assert at[1] == pytest.approx(0.5 * (lp[1, 2, 3] + lp[1, 3, 3]))
+    assert at[2] < lp.min()  # outside the window: below everything inside
+    assert np.allclose(H.best(), [12 * 0.25, 23 * 0.25, 0.0])
+
+
+def test_kidnapping_cuts_to_a_far_frame_without_odometry():
+    n = 40
+    truth = np.column_stack([np.linspace(0, 8, n), np.zeros(n), np.zeros(n)])
+    r = Replay([None] * n, [int(k * 1e8) for k in range(n)], truth, np.tile([0.2, 0, 0], (n, 1)), "test", None)
+    k = kidnapped(r, 1.0)  # at frame 10 (x = 2.05 m), to the first frame 3 m away
+    assert k.kidnap["at_frame"] == 10 and k.kidnap["distance_m"] >= 3.0
+    assert np.allclose(k.increments[10], 0) and len(k.truth) < n
+    assert frames_to_recover(np.array([0.1] * 10 + [3.0] * 4 + [0.2] * 6), 10) == 4
+    assert frames_to_recover(np.array([0.1] * 10 + [3.0] * 10), 10) is None

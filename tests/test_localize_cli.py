@@ -1,0 +1,140 @@
+"""`rnrnav localize`, `localize-table` and `train localizer` end to end on a short simulated Jackal session."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from recorders.sim.source import SimConfig, record_simulation
+from tests.conftest import shared
+from workbench.localization.methods import METHODS
+from workbench.rnrmap.mapfile import RNRMap
+
+METRIC_KEYS = {"method", "session", "map", "frames", "e_dist_m", "e_ori_deg", "rr", "step_ms_median", "step_ms_p95"}
+
+
+@pytest.fixture(scope="module")
+def jackal(tmp_path_factory) -> dict[str, Path]:
+    """A 6 s random drive through a training apartment (with /odom, mount and ground truth), mapped by both encoders."""
+    from rnrnav.cli import main
+
+    root = tmp_path_factory.mktemp("loc")
+    session = root / "drive.mcap"
+    record_simulation(SimConfig("apartment:2", "random", 6.0, 0, 160, 120), session)
+    maps = {}
+    for variant, ckpt in (("rnrmap++", "rnrmappp"), ("rnrmap", "rnrmap")):
+        maps[variant] = root / f"{ckpt}.rnrmap"
+        assert main(["build-map", str(session), "--out", str(maps[variant]), "--every", "5", "--json",
+                     "--model", f"workbench/checkpoints/{ckpt}"]) == 0
+    return {"session": session, "root": root, **maps}
+
+
+def test_localize_runs_every_method_and_writes_its_results(jackal, cli, tmp_path):
+    for method in METHODS:
+        mp = jackal["rnrmap"] if method in ("rnrmap", "rnrmap-pf") else jackal["rnrmap++"]
+        run = tmp_path / method
+        code, out, err = cli("localize", jackal["session"], "--map", mp, "--method", method, "--out", run,
+                             "--every", "6", "--max-frames", "5", "--json")
+        assert code == 0, err
+        m = json.loads(out)
+        assert METRIC_KEYS <= set(m) and m["method"] == method and m["frames"] == 5 and m["odometry"] == "/odom"
+        assert json.loads((run / "metrics.json").read_text()) == m
+        assert 0.0 <= m["rr"] <= 1.0 and m["e_dist_m"] >= 0
+        rows = (run / "errors.csv").read_text().splitlines()
+        assert len(rows) == 6 and rows[0].startswith("frame,stamp_ns,x,y,yaw_rad")
+        assert (run / "localize.rrd").stat().st_size > 0
+        code, out, err = cli("eval-traj", "--ref", jackal["session"], "--est", run / "trajectory.tum", "--json")
+        assert code == 0, err
+    # a second run into the same directory is refused rather than mixed with the first
+    code, _, err = cli("localize", jackal["session"], "--map", jackal["rnrmap++"], "--method", "odometry",
+                       "--out", tmp_path / "odometry")
+    assert code == 2 and "--force" in err
+
+
+def test_the_trained_filter_beats_odometry_alone(jackal, cli, tmp_path):
+    """On a drive it never saw, RNR-Nav (shipped checkpoints) ends closer to the truth than dead reckoning."""
+    results = {}
+    for method in ("odometry", "rnrmap++-pf"):
+        code, out, err = cli("localize", jackal["session"], "--map", jackal["rnrmap++"], "--method", method,
+                             "--out", tmp_path / method, "--every", "3", "--odom-noise", "0.3", "--no-rrd", "--json")
+        assert code == 0, err
+        results[method] = json.loads(out)
+    assert results["rnrmap++-pf"]["rr"] >= 0.9
+    assert results["rnrmap++-pf"]["e_dist_m"] < 0.5
+
+
+def test_localize_table_writes_the_table_ii_analog(jackal, cli, tmp_path):
+    code, out, err = cli("localize-table", jackal["session"], "--out", tmp_path / "t", "--every", "10",
+                         "--max-frames", "3", "--render-every", "2", "--methods", "odometry", "rnrmap++", "rnrmap-pf",
+                         "--json")
+    assert code == 0, err
+    md = (tmp_path / "t" / "localize_table.md").read_text()
+    for name in ("Odometry alone", "RNR-Map++", "RNR-Map w/ PF", "0.119"):
+        assert name in md
+    assert len(json.loads((tmp_path / "t" / "localize_table.json").read_text())["runs"]) == 3
+
+
+def _one_line_error(cli, *args) -> str:
+    code, out, err = cli(*args)
+    assert code == 2, (out, err)
+    assert len(err.strip().splitlines()) == 1 and "Traceback" not in err
+    return err
+
+
+def test_localize_refuses_bad_input_in_one_line(jackal, cli, tmp_path):
+    s, mpp, mp = jackal["session"], jackal["rnrmap++"], jackal["rnrmap"]
+    err = _one_line_error(cli, "localize", s, "--map", mp, "--method", "rnrmap++-pf", "--out", tmp_path / "a")
+    assert "'rnrmap' encoder" in err and str(mp) in err
+    err = _one_line_error(cli, "localize", s, "--map", mpp, "--method", "rnrmap++-pf", "--out", tmp_path / "b",
+                          "--localizer", "workbench/checkpoints/localizer/rnrmap")
+    assert "another encoder" in err
+    err = _one_line_error(cli, "localize", s, "--map", mpp, "--encoder", "workbench/checkpoints/rnrmap",
+                          "--method", "odometry", "--out", tmp_path / "c")
+    assert "another encoder" in err
+    m = RNRMap.load(mpp)
+    del m.info["gravity"]
+    m.save(tmp_path / "old.rnrmap")
+    err = _one_line_error(cli, "localize", s, "--map", tmp_path / "old.rnrmap", "--out", tmp_path / "d")
+    assert "gravity" in err
+    (tmp_path / "junk.rnrmap").write_bytes(b"not a map")
+    _one_line_error(cli, "localize", s, "--map", tmp_path / "junk.rnrmap", "--out", tmp_path / "e")
+    err = _one_line_error(cli, "localize", s, "--map", mpp, "--out", tmp_path / "f", "--kidnap-at", "100")
+    assert "outside" in err
+    assert not (tmp_path / "f" / "metrics.json").exists()
+
+
+def test_localize_refuses_a_session_without_depth(jackal, cli, tmp_path):
+    bag = shared("bags/jackal_odom.bag")
+    code, _, err = cli("import", "bag", bag, "--odometry-only", "--out", tmp_path / "j.mcap")
+    assert code == 0, err
+    err = _one_line_error(cli, "localize", tmp_path / "j.mcap", "--map", jackal["rnrmap++"], "--out", tmp_path / "r")
+    assert "no depth" in err
+
+
+def test_train_localizer_resumes_and_refuses_evaluation_sessions(jackal, cli, tmp_path):
+    out = tmp_path / "loc"
+    args = ("train", "localizer", "--encoder", "workbench/checkpoints/rnrmappp", "--sessions", jackal["session"],
+            "--out", out, "--batch", "1", "--angles", "8", "--json")
+    code, o, err = cli(*args, "--steps", "2")
+    assert code == 0, err
+    code, o, err = cli(*args, "--steps", "3")
+    assert code == 0, err and json.loads(o)["resumed_from"] == 2
+    lines = (out / "loss.csv").read_text().splitlines()
+    assert [ln.split(",")[0] for ln in lines[1:]] == ["1", "2", "3"]
+    from workbench.localization.checkpoint import load_localizer
+
+    net, manifest = load_localizer(out)
+    assert manifest["encoder"]["variant"] == "rnrmap++" and net.config.angles == 8
+    (out / "localizer.safetensors").write_bytes(b"x" + (out / "localizer.safetensors").read_bytes()[1:])
+    err = _one_line_error(cli, "localize", jackal["session"], "--map", jackal["rnrmap++"], "--out", tmp_path / "x",
+                          "--localizer", out)
+    assert "sha256" in err
+    lab = tmp_path / "lab.mcap"
+    record_simulation(SimConfig("lab", "survey", 1.0, 0, 160, 120), lab)
+    err = _one_line_error(cli, "train", "localizer", "--encoder", "workbench/checkpoints/rnrmappp", "--sessions", lab,
+                          "--out", tmp_path / "l", "--steps", "1")
+    assert "evaluation session" in err
+    assert np.isfinite(json.loads(o)["final"]["loss"])

@@ -1,0 +1,1 @@
+"""Localization on RNR-Map++: the correlation localizer (section III-B), the particle filter, session replay."""

@@ -1,0 +1,80 @@
+"""The correlation localizer at run time: F_k and the key spectrum computed once per map, then per frame a
+query map, its rotations, F_q, and the heatmap, globally (FFT) or in a window around the particle cloud."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import torch
+import torch.nn.functional as F
+
+from workbench.localization.correlation import KeySpectrum, correlate_window
+from workbench.localization.heatmap import Heatmap
+from workbench.localization.network import LocalizerNet
+from workbench.localization.query import headings, query_map, rotated_queries
+from workbench.rnrmap.mapfile import RNRMap
+from workbench.rnrmap.model import RNRMapModel
+from workbench.rnrmap.registration import observed
+
+F_E_MARGIN = 2  # F_E's two 3 x 3 layers see two cells beyond a window: computed, then cut off
+UNSEEN_DILATION_CELLS = 4  # a camera stands within 1 m of something the map has seen (its floor, at least)
+UNSEEN_PENALTY = 20.0  # logits of placements farther than that from any mapped cell are lowered by this
+
+
+class CorrelationLocalizer:
+    def __init__(self, encoder: RNRMapModel, net: LocalizerNet, rnrmap: RNRMap, angles: int | None = None) -> None:
+        self.encoder = encoder
+        self.net = net
+        self.map = rnrmap
+        self.frame = rnrmap.frame
+        self.R = angles or net.config.angles
+        self.angles = headings(self.R)
+        self.q = net.config.query_cells
+        with torch.no_grad():
+            self.key = net.key_features(rnrmap.M, rnrmap.N)
+            self.spectrum = KeySpectrum(self.key, self.q)
+            seen = observed(rnrmap.N).float()[None, None]
+            k = 2 * UNSEEN_DILATION_CELLS + 1
+            near = F.max_pool2d(seen, k, stride=1, padding=UNSEEN_DILATION_CELLS)[0, 0] > 0
+            self.penalty = torch.where(near, 0.0, -UNSEEN_PENALTY)  # (U, V), as the original masks unmapped cells
+
+    @torch.no_grad()
+    def encode(self, rgb: torch.Tensor, depth: torch.Tensor, K: torch.Tensor, T_world_camera: np.ndarray
+               ) -> tuple[torch.Tensor, torch.Tensor]:
+        """The query map of one standardised frame (only its height, roll and pitch are taken from T)."""
+        return query_map(self.encoder, rgb, depth, K, T_world_camera, self.q)
+
+    @torch.no_grad()
+    def global_heatmap(self, query: tuple[torch.Tensor, torch.Tensor]) -> Heatmap:
+        """All R headings over the whole map, correlated through the cached key spectrum."""
+        qf = self.net.query_features(*rotated_queries(*query, self.angles))
+        logits = self.net.logits(self.spectrum.correlate(qf)) + self.penalty
+        return Heatmap(logits, 0, 0, 0, self.R, self.frame)
+
+    @torch.no_grad()
+    def window_heatmap(self, query: tuple[torch.Tensor, torch.Tensor], lo_xy: np.ndarray, hi_xy: np.ndarray,
+                       centre_yaw: float, half_width_yaw: float) -> Heatmap:
+        """Heatmap over the cells covering [lo_xy, hi_xy] and the headings within half_width_yaw of centre_yaw."""
+        s = self.frame.grid.cell_m
+        U, V = self.frame.grid.size_u, self.frame.grid.size_v
+        u0 = int(math.floor((lo_xy[0] - self.frame.origin_x) / s)) - 1
+        v0 = int(math.floor((lo_xy[1] - self.frame.origin_y) / s)) - 1
+        u1 = int(math.ceil((hi_xy[0] - self.frame.origin_x) / s)) + 2
+        v1 = int(math.ceil((hi_xy[1] - self.frame.origin_y) / s)) + 2
+        u0, v0, u1, v1 = max(u0, 0), max(v0, 0), min(max(u1, u0 + 1), U), min(max(v1, v0 + 1), V)
+        step = 2 * math.pi / self.R
+        n_bins = min(self.R, 2 * int(math.ceil(half_width_yaw / step)) + 3)
+        r0 = int(math.floor(centre_yaw / step)) - n_bins // 2
+        if n_bins == self.R:
+            r0 = 0
+        bins = (r0 + np.arange(n_bins)) % self.R
+        qf = self.net.query_features(*rotated_queries(*query, self.angles[torch.from_numpy(bins)]))
+        m = F_E_MARGIN
+        scores = correlate_window(self.key, qf, u0 - m, v0 - m, u1 - u0 + 2 * m, v1 - v0 + 2 * m)
+        logits = self.net.logits(scores)[:, m:-m, m:-m] + self.penalty[u0:u1, v0:v1]
+        return Heatmap(logits, u0, v0, r0 % self.R, self.R, self.frame)
+
+    def window_cells(self, lo_xy: np.ndarray, hi_xy: np.ndarray) -> int:
+        s = self.frame.grid.cell_m
+        return int((math.ceil((hi_xy[0] - lo_xy[0]) / s) + 3) * (math.ceil((hi_xy[1] - lo_xy[1]) / s) + 3))

@@ -1,0 +1,232 @@
+"""The localization methods of Table II in one harness, plus the trivial baseline (odometry alone).
+
+Each method sees the same observations and odometry increments and returns an estimate per frame:
+`odometry` dead reckoning from the start pose; `rnrmap` / `rnrmap++` the argmax of the heatmap;
+`rnrmap-pf` / `rnrmap++-pf` the particle filter on the heatmap (RNR-Nav); `locnerf` particles weighted by
+rendered depth (1 / MSE^4, multinomial resampling, annealed noise); `optim` RNR-Map's pose refinement.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+import torch
+import torch.nn.functional as F
+
+from workbench.localization.heatmap import Heatmap
+from workbench.localization.localizer import CorrelationLocalizer
+from workbench.localization.particle_filter import FilterConfig, MotionNoise, ParticleFilter, sample_motion, weighted_mean
+from workbench.localization.pose2d import compose, egocentric
+from workbench.localization.render_probe import camera_directions, camera_pose, ray_depths, render_small
+from workbench.rnrmap.camera import ray_depth
+from workbench.rnrmap.mapfile import OCC_FREE, RNRMap
+from workbench.rnrmap.model import RNRMapModel
+
+METHODS = ("odometry", "rnrmap", "rnrmap-pf", "rnrmap++", "rnrmap++-pf", "locnerf", "optim")
+ENCODER_OF = {"rnrmap": "rnrmap", "rnrmap-pf": "rnrmap", "rnrmap++": "rnrmap++", "rnrmap++-pf": "rnrmap++"}
+GLOBAL_WINDOW_SHARE = 0.35  # a cloud whose box covers more of the map than this is searched globally (FFT)
+WINDOW_MARGIN_M = 0.5
+
+
+@dataclass
+class Observation:
+    rgb: torch.Tensor  # (1, 3, H, W) in [0, 1], standardised
+    depth: torch.Tensor  # (1, H, W) metres
+    K: torch.Tensor  # (1, 3, 3)
+    T: np.ndarray  # gravity-aligned camera pose (only height, roll, pitch are used by the methods)
+
+
+@dataclass
+class StepResult:
+    estimate: np.ndarray
+    particles: np.ndarray | None = None
+    weights: np.ndarray | None = None
+    heatmap: Heatmap | None = None
+    info: dict[str, Any] = field(default_factory=dict)
+
+
+class OdometryOnly:
+    """The baseline every method must beat: the start pose and the odometry increments, nothing else."""
+
+    def __init__(self) -> None:
+        self.pose = np.zeros(3)
+
+    def start(self, obs: Observation, prior: np.ndarray | None) -> StepResult:
+        self.pose = np.asarray(prior, float)
+        return StepResult(self.pose.copy())
+
+    def step(self, obs: Observation, d: np.ndarray) -> StepResult:
+        self.pose = compose(self.pose, d)
+        return StepResult(self.pose.copy())
+
+
+class CorrelationArgmax:
+    """RNR-Map's localizer alone: every frame searched over the whole map, the best cell and heading."""
+
+    def __init__(self, loc: CorrelationLocalizer) -> None:
+        self.loc = loc
+
+    def start(self, obs: Observation, prior: np.ndarray | None) -> StepResult:
+        return self.step(obs, np.zeros(3))
+
+    def step(self, obs: Observation, d: np.ndarray) -> StepResult:
+        H = self.loc.global_heatmap(self.loc.encode(obs.rgb, obs.depth, obs.K, obs.T))
+        return StepResult(H.best(), heatmap=H, info={"search": "global"})
+
+
+class CorrelationFilter:
+    """RNR-Nav: the particle filter on the heatmap, searched in a window around the cloud while tracking."""
+
+    def __init__(self, loc: CorrelationLocalizer, n_particles: int, rng: np.random.Generator,
+                 cfg: FilterConfig = FilterConfig()) -> None:
+        self.loc = loc
+        self.pf = ParticleFilter(n_particles, rng, cfg)
+
+    def start(self, obs: Observation, prior: np.ndarray | None) -> StepResult:
+        query = self.loc.encode(obs.rgb, obs.depth, obs.K, obs.T)
+        H = self.loc.global_heatmap(query)
+        if prior is None:
+            self.pf.init_from_heatmap(H)
+        else:
+            self.pf.init_at(np.asarray(prior, float))
+        self.pf.update(H)
+        self.pf.track_score(H.raw_score())
+        return self._result(H, "global")
+
+    def step(self, obs: Observation, d: np.ndarray) -> StepResult:
+        self.pf.predict(d)
+        query = self.loc.encode(obs.rgb, obs.depth, obs.K, obs.T)
+        lo, hi, yaw_dev = self.pf.spread()
+        lo, hi = lo - WINDOW_MARGIN_M, hi + WINDOW_MARGIN_M
+        g = self.loc.frame.grid
+        if self.loc.window_cells(lo, hi) > GLOBAL_WINDOW_SHARE * g.size_u * g.size_v:
+            H, search = self.loc.global_heatmap(query), "global"
+        else:
+            H = self.loc.window_heatmap(query, lo, hi, float(self.pf.estimate()[2]), yaw_dev + math.radians(10))
+            search = "window"
+        collapsed = self.pf.track_score(H.raw_score())
+        self.pf.injected = 0
+        if collapsed:  # the match got much worse than it has been: look everywhere, inject the best places
+            if search != "global":
+                H, search = self.loc.global_heatmap(query), "global"
+            self.pf.inject(H)
+        self.pf.update(H)
+        return self._result(H, search)
+
+    def _result(self, H: Heatmap, search: str) -> StepResult:
+        return StepResult(self.pf.estimate(), self.pf.particles.copy(), self.pf.weights.copy(), H,
+                          {"search": search, "raw_score": H.raw_score(), "injected": self.pf.injected,
+                           "score_fast": self.pf.score_fast, "score_slow": self.pf.score_slow})
+
+
+def free_cells(rnrmap: RNRMap) -> np.ndarray:
+    """World (x, y) of the free occupancy cells (floor seen, nothing in the obstacle band)."""
+    occ = rnrmap.occupancy.numpy()
+    iy, ix = np.nonzero(occ == OCC_FREE)
+    r = rnrmap.occupancy_resolution_m
+    return np.column_stack([rnrmap.occupancy_origin[0] + (ix + 0.5) * r, rnrmap.occupancy_origin[1] + (iy + 0.5) * r])
+
+
+def free_area_m2(rnrmap: RNRMap) -> float:
+    return float((rnrmap.occupancy.numpy() == OCC_FREE).sum()) * rnrmap.occupancy_resolution_m ** 2
+
+
+class LocNeRF:
+    """Loc-NeRF's filter on our renderer: particles weighted by 1 / MSE^4 of the rendered depth of a few random
+    pixels, multinomial resampling every frame, motion noise annealed as the cloud converges."""
+
+    def __init__(self, model: RNRMapModel, rnrmap: RNRMap, n_particles: int, rng: np.random.Generator,
+                 pixels: int = 8) -> None:
+        self.model, self.map, self.n, self.rng, self.pixels = model, rnrmap, n_particles, rng, pixels
+        self.particles = np.zeros((n_particles, 3))
+        self.weights = np.full(n_particles, 1.0 / n_particles)
+        self.frames = 0
+
+    def start(self, obs: Observation, prior: np.ndarray | None) -> StepResult:
+        if prior is None:  # global: uniform over the free space and every heading, as Loc-NeRF's global mode
+            free = free_cells(self.map)
+            xy = free[self.rng.integers(len(free), size=self.n)] if len(free) else np.zeros((self.n, 2))
+            self.particles = np.column_stack([xy, self.rng.uniform(-math.pi, math.pi, self.n)])
+        else:
+            p = np.asarray(prior, float)
+            self.particles = np.column_stack([p[0] + self.rng.normal(0, 0.25, self.n), p[1] + self.rng.normal(0, 0.25, self.n),
+                                              p[2] + self.rng.normal(0, math.radians(10), self.n)])
+        return self._weigh(obs)
+
+    def step(self, obs: Observation, d: np.ndarray) -> StepResult:
+        self.frames += 1
+        anneal = max(0.2, 1.0 / (1 + 0.1 * self.frames))  # Loc-NeRF shrinks its noise as it converges
+        noise = MotionNoise(0.2, 0.2, 0.2, 0.2, min_xy_m=0.1 * anneal, min_yaw_rad=math.radians(5) * anneal)
+        self.particles = sample_motion(self.particles, d, noise, self.rng)
+        return self._weigh(obs)
+
+    def _weigh(self, obs: Observation) -> StepResult:
+        depth = obs.depth[0].numpy()
+        vs, us = np.nonzero(depth > 0)
+        if len(us) == 0:
+            return StepResult(weighted_mean(self.particles, self.weights), self.particles.copy(), self.weights.copy())
+        pick = self.rng.choice(len(us), min(self.pixels, len(us)), replace=False)
+        pix = np.column_stack([us[pick], vs[pick]]).astype(np.float64)
+        dirs = camera_directions(obs.K[0], pix)
+        T = camera_pose(torch.from_numpy(self.particles).float(), torch.from_numpy(egocentric(obs.T)).float())
+        rendered = ray_depths(self.model, self.map.M, self.map.N, self.map.frame, T, dirs)
+        observed = torch.from_numpy(depth[vs[pick], us[pick]]).float()
+        mse = ((rendered - observed[None]) ** 2).mean(1).numpy() + 1e-6
+        logw = -4.0 * np.log(mse)
+        w = np.exp(logw - logw.max())
+        self.weights = w / w.sum()
+        est = weighted_mean(self.particles, self.weights)
+        result = StepResult(est, self.particles.copy(), self.weights.copy(), info={"pixels": len(pick)})
+        idx = self.rng.choice(self.n, self.n, p=self.weights)  # multinomial, every frame
+        self.particles, self.weights = self.particles[idx], np.full(self.n, 1.0 / self.n)
+        return result
+
+
+class RenderOptimization:
+    """RNR-Map's refinement: from the odometry prior, Adam on (x, y, yaw), learning rate 1e-3, 10 iterations,
+    200 random pixels, loss L1 colour + L1 depth / 10; the lowest-loss pose is kept."""
+
+    def __init__(self, model: RNRMapModel, rnrmap: RNRMap, rng: np.random.Generator, iterations: int = 10,
+                 lr: float = 1e-3, pixels: int = 200) -> None:
+        self.model, self.map, self.rng = model, rnrmap, rng
+        self.iterations, self.lr, self.pixels = iterations, lr, pixels
+        self.pose = np.zeros(3)
+        for p in model.parameters():
+            p.requires_grad_(False)
+
+    def start(self, obs: Observation, prior: np.ndarray | None) -> StepResult:
+        self.pose = np.asarray(prior, float)
+        return self._refine(obs)
+
+    def step(self, obs: Observation, d: np.ndarray) -> StepResult:
+        self.pose = compose(self.pose, d)
+        return self._refine(obs)
+
+    def _refine(self, obs: Observation) -> StepResult:
+        H, W = obs.depth.shape[-2:]
+        h, w = H // 2, W // 2
+        target_rgb = F.interpolate(obs.rgb, size=(h, w), mode="area")
+        target_depth = ray_depth(obs.depth, h, w)  # the observed depth at the output resolution
+        rays_depth = ray_depth(target_depth, h // 2, w // 2)
+        pick = torch.from_numpy(self.rng.choice(h * w, min(self.pixels, h * w), replace=False))
+        x = torch.tensor(self.pose, dtype=torch.float32, requires_grad=True)
+        opt = torch.optim.Adam([x], lr=self.lr)
+        T_ego = torch.from_numpy(egocentric(obs.T)).float()
+        best, best_loss = self.pose.copy(), math.inf
+        for _ in range(self.iterations):
+            out = render_small(self.model, self.map.M, self.map.N, self.map.frame, camera_pose(x[None], T_ego),
+                               obs.K, H, W, target_depth)
+            colour = (out["rgb"] - target_rgb).abs().sum(1).flatten()[pick].mean()
+            valid = rays_depth > 0
+            dl = (out["depth"] - rays_depth).abs()[valid].mean() if valid.any() else colour * 0
+            loss = colour + dl / 10
+            if loss.item() < best_loss:
+                best, best_loss = x.detach().double().numpy().copy(), loss.item()
+            opt.zero_grad()
+            loss.backward()
+            opt.step()
+        self.pose = best
+        return StepResult(best.copy(), info={"loss": best_loss})

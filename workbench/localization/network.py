@@ -1,0 +1,90 @@
+"""The localizer's networks: F_k on the key map, F_q on each rotated query, F_E from correlation to the
+heatmap H over U x V x R (position and heading jointly, as the particle filter reads it).
+
+Widths are chosen for two CPU cores (docs/localization.md): the U-Nets go 24 -> 32 -> 48 channels down
+and back up with bilinear upsampling, 16 output channels, where the original RNR-Map uses
+32 -> 64 -> 128 -> 256 -> 256 -> 256; F_q runs once per heading, so it sets the tracking cost.
+"""
+
+from __future__ import annotations
+
+import json
+from dataclasses import asdict, dataclass
+from typing import Any
+
+import torch
+import torch.nn.functional as F
+from torch import nn
+
+from workbench.rnrmap.registration import observed
+
+
+@dataclass(frozen=True)
+class LocalizerConfig:
+    latent_dim: int = 32  # D of the encoder the localizer reads
+    widths: tuple[int, int, int] = (24, 32, 48)
+    feature_dim: int = 16
+    angles: int = 36  # R
+    query_cells: int = 32
+
+    def to_json(self) -> str:
+        return json.dumps(asdict(self), sort_keys=True)
+
+    @classmethod
+    def from_dict(cls, d: dict[str, Any]) -> "LocalizerConfig":
+        d = dict(d)
+        d["widths"] = tuple(d["widths"])
+        return cls(**d)
+
+
+def _block(c_in: int, c_out: int) -> nn.Sequential:
+    return nn.Sequential(nn.Conv2d(c_in, c_out, 3, padding=1), nn.ReLU(inplace=True),
+                         nn.Conv2d(c_out, c_out, 3, padding=1), nn.ReLU(inplace=True))
+
+
+class UNet(nn.Module):
+    """Two poolings down, bilinear upsampling with skip connections back up; any even-by-4 input size."""
+
+    def __init__(self, c_in: int, widths: tuple[int, int, int], c_out: int) -> None:
+        super().__init__()
+        a, b, c = widths
+        self.d0, self.d1, self.d2 = _block(c_in, a), _block(a, b), _block(b, c)
+        self.u1, self.u0 = _block(c + b, b), _block(b + a, a)
+        self.out = nn.Conv2d(a, c_out, 1)
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        x0 = self.d0(x)
+        x1 = self.d1(F.max_pool2d(x0, 2))
+        x2 = self.d2(F.max_pool2d(x1, 2))
+        y1 = self.u1(torch.cat([F.interpolate(x2, size=x1.shape[-2:], mode="bilinear", align_corners=False), x1], 1))
+        y0 = self.u0(torch.cat([F.interpolate(y1, size=x0.shape[-2:], mode="bilinear", align_corners=False), x0], 1))
+        return self.out(y0)
+
+
+def map_input(M: torch.Tensor, N: torch.Tensor) -> torch.Tensor:
+    """(B, D, U, V), (B, U, V) -> (B, D + 1, U, V): codes and whether each cell was observed."""
+    return torch.cat([M, observed(N).to(M.dtype)[:, None]], dim=1)
+
+
+class LocalizerNet(nn.Module):
+    def __init__(self, config: LocalizerConfig) -> None:
+        super().__init__()
+        self.config = config
+        c_in = config.latent_dim + 1
+        self.f_k = UNet(c_in, config.widths, config.feature_dim)
+        self.f_q = UNet(c_in, config.widths, config.feature_dim)
+        # F_E: the same small net on every heading's correlation surface (heading-equivariant)
+        self.f_e = nn.Sequential(nn.Conv2d(1, 8, 3, padding=1), nn.ReLU(inplace=True), nn.Conv2d(8, 1, 3, padding=1))
+        self.scale = nn.Parameter(torch.tensor(1.0 / (config.feature_dim * config.query_cells)))
+
+    def key_features(self, M: torch.Tensor, N: torch.Tensor) -> torch.Tensor:
+        """F_k: key map (D, U, V), (U, V) -> (C, U, V)."""
+        return self.f_k(map_input(M[None], N[None]))[0]
+
+    def query_features(self, M_r: torch.Tensor, N_r: torch.Tensor) -> torch.Tensor:
+        """F_q on rotated queries (A, D, q, q), (A, q, q) -> (A, C, q, q), zero where the query saw nothing."""
+        return self.f_q(map_input(M_r, N_r)) * observed(N_r).to(M_r.dtype)[:, None]
+
+    def logits(self, scores: torch.Tensor) -> torch.Tensor:
+        """F_E: correlation scores (A, u, v) -> heatmap logits (A, u, v)."""
+        return self.f_e(scores[:, None] * self.scale)[:, 0]

@@ -1,0 +1,154 @@
+"""The particle filter over (x, y, yaw) fed by odometry and weighted by the localizer's heatmap, with
+AMCL's recovery: short- and long-term averages of the raw match score, and particles injected from the
+best cells of a global heatmap when the short-term average collapses (a kidnapped robot)."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from workbench.localization.heatmap import Heatmap
+from workbench.localization.pose2d import compose, wrap_angle
+
+MAX_PARTICLES = 500  # the paper's
+
+
+@dataclass(frozen=True)
+class MotionNoise:
+    """The odometry motion model of Probabilistic Robotics (AMCL's 'diff' model): alpha1 rotation from
+    rotation, alpha2 rotation from translation, alpha3 translation from translation, alpha4 translation
+    from rotation; plus a floor so a standing robot's cloud keeps some spread."""
+
+    alpha1: float = 0.2
+    alpha2: float = 0.2
+    alpha3: float = 0.2
+    alpha4: float = 0.2
+    min_xy_m: float = 0.01
+    min_yaw_rad: float = math.radians(0.5)
+
+
+@dataclass(frozen=True)
+class FilterConfig:
+    particles_per_m2: float = 20.0
+    min_particles: int = 100
+    max_particles: int = MAX_PARTICLES
+    motion: MotionNoise = MotionNoise()
+    alpha_slow: float = 0.05
+    alpha_fast: float = 0.5
+    recovery_drop: float = 3.0  # inject when the fast average of the raw score falls this far below the slow one
+    inject_share: float = 0.5
+    # The heatmap is sharp and now and then confidently wrong (a repeated wall, a blank view): its
+    # log-probabilities are tempered and floored, so one bad frame cannot wipe out the right hypothesis.
+    likelihood_power: float = 0.5
+    likelihood_floor: float = 8.0  # no particle falls more than this (before tempering) below the best one
+
+
+def particle_count(free_area_m2: float, cfg: FilterConfig = FilterConfig()) -> int:
+    """N_p proportional to the free area of the map, within [min, max]."""
+    return int(np.clip(round(free_area_m2 * cfg.particles_per_m2), cfg.min_particles, cfg.max_particles))
+
+
+def sample_motion(particles: np.ndarray, d: np.ndarray, noise: MotionNoise, rng: np.random.Generator) -> np.ndarray:
+    """Each particle moved by the odometry increment d = (dx, dy, dyaw) (in the previous pose's frame),
+    decomposed into rot1, trans, rot2 and perturbed as in sample_motion_model_odometry."""
+    n = len(particles)
+    trans = math.hypot(d[0], d[1])
+    rot1 = math.atan2(d[1], d[0]) if trans > 1e-3 else 0.0
+    backwards = abs(wrap_angle(rot1)) > math.pi / 2
+    if backwards:  # driving backwards: the noise of a small rot1, not of half a turn
+        rot1 = float(wrap_angle(rot1 + math.pi))
+        trans = -trans
+    rot2 = float(wrap_angle(d[2] - rot1))
+    a = noise
+    sd_r1 = math.sqrt(a.alpha1 * rot1 ** 2 + a.alpha2 * trans ** 2)
+    sd_t = math.sqrt(a.alpha3 * trans ** 2 + a.alpha4 * (rot1 ** 2 + rot2 ** 2))
+    sd_r2 = math.sqrt(a.alpha1 * rot2 ** 2 + a.alpha2 * trans ** 2)
+    r1 = rot1 + rng.normal(0, sd_r1, n)
+    t = trans + rng.normal(0, sd_t, n)
+    r2 = rot2 + rng.normal(0, sd_r2, n)
+    out = particles.copy()
+    heading = particles[:, 2] + r1
+    out[:, 0] += t * np.cos(heading) + rng.normal(0, a.min_xy_m, n)
+    out[:, 1] += t * np.sin(heading) + rng.normal(0, a.min_xy_m, n)
+    out[:, 2] = wrap_angle(heading + r2 + rng.normal(0, a.min_yaw_rad, n))
+    return out
+
+
+def systematic_resample(weights: np.ndarray, rng: np.random.Generator) -> np.ndarray:
+    n = len(weights)
+    positions = (rng.uniform() + np.arange(n)) / n
+    return np.minimum(np.searchsorted(np.cumsum(weights), positions), n - 1)
+
+
+def weighted_mean(particles: np.ndarray, weights: np.ndarray) -> np.ndarray:
+    """Eq. 8: the weighted mean position; the heading from the weighted means of sin and cos."""
+    x = float(np.sum(weights * particles[:, 0]))
+    y = float(np.sum(weights * particles[:, 1]))
+    yaw = math.atan2(float(np.sum(weights * np.sin(particles[:, 2]))), float(np.sum(weights * np.cos(particles[:, 2]))))
+    return np.array([x, y, yaw])
+
+
+class ParticleFilter:
+    def __init__(self, n: int, rng: np.random.Generator, cfg: FilterConfig = FilterConfig()) -> None:
+        self.n = n
+        self.rng = rng
+        self.cfg = cfg
+        self.particles = np.zeros((n, 3))
+        self.weights = np.full(n, 1.0 / n)
+        self.score_slow: float | None = None
+        self.score_fast: float | None = None
+        self.injected = 0  # particles injected at the last update
+
+    def init_from_heatmap(self, H: Heatmap) -> None:
+        self.particles = H.sample(self.n, self.rng)
+        self.weights = np.full(self.n, 1.0 / self.n)
+
+    def init_at(self, pose: np.ndarray, sd_xy_m: float = 0.25, sd_yaw_rad: float = math.radians(10)) -> None:
+        self.particles = np.column_stack([pose[0] + self.rng.normal(0, sd_xy_m, self.n),
+                                          pose[1] + self.rng.normal(0, sd_xy_m, self.n),
+                                          wrap_angle(pose[2] + self.rng.normal(0, sd_yaw_rad, self.n))])
+        self.weights = np.full(self.n, 1.0 / self.n)
+
+    def predict(self, d: np.ndarray) -> None:
+        self.particles = sample_motion(self.particles, d, self.cfg.motion, self.rng)
+
+    def update(self, H: Heatmap) -> None:
+        """Weights times softmax(H) at each particle; systematic resampling when N_eff < N_p / 2."""
+        lp = H.log_prob_at(self.particles)
+        lp = np.maximum(lp, lp.max() - self.cfg.likelihood_floor) * self.cfg.likelihood_power
+        logw = np.log(self.weights + 1e-300) + lp
+        w = np.exp(logw - logw.max())
+        self.weights = w / w.sum()
+        if 1.0 / np.sum(self.weights ** 2) < self.n / 2:
+            idx = systematic_resample(self.weights, self.rng)
+            self.particles = self.particles[idx]
+            self.weights = np.full(self.n, 1.0 / self.n)
+
+    def track_score(self, score: float) -> bool:
+        """Feed the raw match score; True when the short-term average has collapsed below the long-term one."""
+        if self.score_slow is None:
+            self.score_slow = self.score_fast = score
+            return False
+        self.score_slow += self.cfg.alpha_slow * (score - self.score_slow)
+        self.score_fast += self.cfg.alpha_fast * (score - self.score_fast)
+        return self.score_fast < self.score_slow - self.cfg.recovery_drop
+
+    def inject(self, H: Heatmap) -> None:
+        """Replace the lowest-weight share of the particles by poses drawn from a global heatmap."""
+        k = int(self.n * self.cfg.inject_share)
+        worst = np.argsort(self.weights)[:k]
+        self.particles[worst] = H.sample(k, self.rng)
+        self.weights[:] = 1.0 / self.n
+        self.score_fast = self.score_slow  # one injection per collapse
+        self.injected = k
+
+    def estimate(self) -> np.ndarray:
+        return weighted_mean(self.particles, self.weights)
+
+    def spread(self) -> tuple[np.ndarray, np.ndarray, float]:
+        """Bounding box (lo xy, hi xy) of the cloud and the largest heading deviation from the estimate."""
+        est = self.estimate()
+        dev = np.abs(wrap_angle(self.particles[:, 2] - est[2]))
+        return self.particles[:, :2].min(0), self.particles[:, :2].max(0), float(dev.max())

@@ -1,0 +1,216 @@
+"""`rnrnav train localizer`: F_k, F_q and F_E by cross-entropy against the true cell and heading bin,
+the encoder frozen (section III-B). Resumable like the autoencoder's training.
+
+Each session gives one key map (every 4th loaded frame, about 8 % of the session) and query maps of the
+other frames. An example crops a window of the key map around the query's true position (the crop's
+heatmap is what the loss normalises over), so a step costs the same on any map size.
+"""
+
+from __future__ import annotations
+
+import csv
+import math
+import time
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import torch
+import torch.nn.functional as F
+
+from recorders.errors import UserInputError
+from recorders.progress import progress
+from workbench.localization.checkpoint import save_localizer
+from workbench.localization.correlation import KeySpectrum
+from workbench.localization.network import LocalizerConfig, LocalizerNet
+from workbench.localization.pose2d import planar_pose
+from workbench.localization.query import headings, query_map, rotated_queries
+from workbench.rnrmap.checkpoint import load_checkpoint, model_hash
+from workbench.rnrmap.dataset import load_scene
+from workbench.rnrmap.leakage import refuse_evaluation_sessions
+from workbench.rnrmap.model import RNRMapModel
+from workbench.rnrmap.registration import MapFrame, fuse, normalized
+
+STATE_FILE = "train_state.pt"
+KEY_EVERY = 4  # of the loaded frames: these build the key map, the others are queries
+CROP = 48  # key window side in cells (12 m)
+MARGIN = 8  # the true position lies at least this far inside the crop
+
+
+@dataclass(frozen=True)
+class LocalizerTrainConfig:
+    sessions: tuple[Path, ...]
+    encoder: Path
+    out: Path
+    steps: int = 2000
+    lr: float = 1e-3
+    batch: int = 4
+    every: int = 3
+    max_queries: int = 150
+    angles: int = 36
+    seed: int = 0
+    threads: int = 0
+    checkpoint_every: int = 100
+    device: str = "cpu"
+    progress: bool = False
+
+
+@dataclass
+class TrainingScene:
+    """A session as the localizer trains on it: key map, query maps and their true planar poses."""
+
+    name: str
+    M: torch.Tensor  # (D, U, V)
+    N: torch.Tensor  # (U, V)
+    frame: MapFrame
+    M_q: torch.Tensor  # (Q, D, q, q)
+    N_q: torch.Tensor  # (Q, q, q)
+    truth_cells: torch.Tensor  # (Q, 2) continuous key cell coordinates of the camera
+    truth_yaw: torch.Tensor  # (Q,)
+
+
+@torch.no_grad()
+def prepare_scene(model: RNRMapModel, path: Path, every: int, max_queries: int, rng: np.random.Generator) -> TrainingScene:
+    scene = load_scene(path, every=every)
+    n = scene.rgb.shape[0]
+    rgb = scene.rgb.float() / 255.0
+    keys = np.arange(0, n, KEY_EVERY)
+    centre = scene.T[keys, :2, 3].mean(0)
+    frame = MapFrame.centred_on(float(centre[0]), float(centre[1]), model.config.grid)
+    S = torch.zeros(model.config.latent_dim, frame.grid.size_u, frame.grid.size_v)
+    N = torch.zeros(frame.grid.size_u, frame.grid.size_v)
+    for k in keys:
+        s, m = model.local_maps(rgb[k:k + 1], scene.depth[k:k + 1], scene.K[k:k + 1], scene.T[k:k + 1], frame)
+        S, N = S + s[0], N + m[0]
+    others = np.setdiff1d(np.arange(n), keys)
+    picked = np.sort(rng.choice(others, min(max_queries, len(others)), replace=False))
+    Mq, Nq, cells, yaws = [], [], [], []
+    for k in picked:
+        T = scene.T[k].double().numpy()
+        m, w = query_map(model, rgb[k:k + 1], scene.depth[k:k + 1], scene.K[k:k + 1], T)
+        x, y, yaw = planar_pose(T)
+        c = frame.cell_coords(torch.tensor([x, y]))
+        if not (MARGIN <= c[0] < frame.grid.size_u - MARGIN and MARGIN <= c[1] < frame.grid.size_v - MARGIN):
+            continue
+        Mq.append(m), Nq.append(w), cells.append(c), yaws.append(yaw)
+    if not Mq:
+        raise UserInputError(path, "no query frame lies inside its own key map")
+    return TrainingScene(Path(path).stem, normalized(S, N), N, frame, torch.stack(Mq), torch.stack(Nq),
+                         torch.stack(cells).float(), torch.tensor(yaws, dtype=torch.float32))
+
+
+def example_loss(net: LocalizerNet, scene: TrainingScene, q: int, rng: np.random.Generator,
+                 angles: torch.Tensor) -> tuple[torch.Tensor, dict[str, float]]:
+    """Cross-entropy of one query over the U x V x R heatmap of a key window around its true pose."""
+    R = angles.shape[0]
+    cu, cv = scene.truth_cells[q].tolist()
+    iu, iv = int(round(cu)), int(round(cv))
+    u0 = iu - int(rng.integers(MARGIN, CROP - MARGIN))
+    v0 = iv - int(rng.integers(MARGIN, CROP - MARGIN))
+    M, N = _crop(scene.M, scene.N, u0, v0, CROP)
+    key = net.key_features(M, N)
+    M_r, N_r = rotated_queries(scene.M_q[q], scene.N_q[q], angles)
+    qf = net.query_features(M_r, N_r)
+    logits = net.logits(KeySpectrum(key, qf.shape[-1]).correlate(qf))  # (R, CROP, CROP)
+    r = int(round(float(scene.truth_yaw[q]) / (2 * math.pi / R))) % R
+    target = torch.tensor([(r * CROP + (iu - u0)) * CROP + (iv - v0)])
+    loss = F.cross_entropy(logits.reshape(1, -1), target)
+    with torch.no_grad():
+        best = int(logits.reshape(-1).argmax())
+        br, rest = divmod(best, CROP * CROP)
+        bu, bv = divmod(rest, CROP)
+        err_m = math.hypot(bu - (iu - u0), bv - (iv - v0)) * scene.frame.grid.cell_m
+        err_deg = abs(((br - r) * 360 / R + 180) % 360 - 180)
+    return loss, {"loss": loss.item(), "err_m": err_m, "err_deg": err_deg}
+
+
+def _crop(M: torch.Tensor, N: torch.Tensor, u0: int, v0: int, size: int) -> tuple[torch.Tensor, torch.Tensor]:
+    """M[:, u0:u0+size, v0:v0+size] with zeros (unobserved) beyond the map."""
+    U, V = N.shape
+    pad = (max(0, -v0), max(0, v0 + size - V), max(0, -u0), max(0, u0 + size - U))
+    sl = (slice(max(u0, 0), min(u0 + size, U)), slice(max(v0, 0), min(v0 + size, V)))
+    return F.pad(M[:, sl[0], sl[1]], pad), F.pad(N[sl[0], sl[1]], pad)
+
+
+def train_localizer(config: LocalizerTrainConfig) -> dict[str, Any]:
+    if config.threads:
+        torch.set_num_threads(config.threads)
+    torch.manual_seed(config.seed)
+    rng = np.random.default_rng(config.seed)
+    refuse_evaluation_sessions(config.sessions)
+    encoder, manifest = load_checkpoint(config.encoder)
+    for p in encoder.parameters():
+        p.requires_grad_(False)
+    scenes = [prepare_scene(encoder, Path(s), config.every, config.max_queries, rng)
+              for s in progress(config.sessions, len(config.sessions), "encode sessions", config.progress)]
+    lcfg = LocalizerConfig(latent_dim=encoder.config.latent_dim, angles=config.angles)
+    net = LocalizerNet(lcfg)
+    opt = torch.optim.Adam(net.parameters(), lr=config.lr)
+    out = Path(config.out)
+    out.mkdir(parents=True, exist_ok=True)
+    state_path = out / STATE_FILE
+    start = 0
+    enc = {"variant": encoder.config.variant, "model_sha256": model_hash(manifest)}
+    if state_path.exists():
+        state = torch.load(state_path, weights_only=False)
+        if state.get("encoder") != enc:
+            raise UserInputError(state_path, "holds a run for another encoder; use a new --out")
+        net.load_state_dict(state["net"])
+        opt.load_state_dict(state["opt"])
+        start = int(state["step"])
+        rng = np.random.default_rng(config.seed + start)
+    angles = headings(config.angles)
+    log = _open_log(out / "loss.csv", start)
+    t0 = time.perf_counter()
+    window: list[dict[str, float]] = []
+    for step in progress(range(start, config.steps), config.steps - start, "train localizer", config.progress):
+        lr = config.lr * (0.1 + 0.9 * 0.5 * (1 + math.cos(math.pi * step / max(1, config.steps))))
+        for g in opt.param_groups:
+            g["lr"] = lr
+        opt.zero_grad(set_to_none=True)
+        stats = []
+        for _ in range(config.batch):
+            scene = scenes[int(rng.integers(len(scenes)))]
+            loss, st = example_loss(net, scene, int(rng.integers(scene.M_q.shape[0])), rng, angles)
+            (loss / config.batch).backward()
+            stats.append(st)
+        opt.step()
+        mean = {k: float(np.mean([s[k] for s in stats])) for k in stats[0]}
+        window.append(mean)
+        log.writerow([step + 1, f"{mean['loss']:.4f}", f"{mean['err_m']:.3f}", f"{mean['err_deg']:.1f}", f"{lr:.6f}",
+                      f"{time.perf_counter() - t0:.1f}"])
+        if (step + 1) % config.checkpoint_every == 0 or step + 1 == config.steps:
+            tmp = state_path.with_suffix(".partial")
+            torch.save({"net": net.state_dict(), "opt": opt.state_dict(), "step": step + 1, "encoder": enc}, tmp)
+            tmp.replace(state_path)
+            log.flush()
+    tail = window[-50:] or [{"loss": float("nan"), "err_m": float("nan"), "err_deg": float("nan")}]
+    final = {k: round(float(np.mean([w[k] for w in tail])), 4) for k in tail[0]}
+    save_localizer(net, out, enc, {"steps": config.steps, "sessions": [Path(s).name for s in config.sessions],
+                                   "final": final, "crop_cells": CROP, "every": config.every})
+    return {"out": str(out), "steps": config.steps, "resumed_from": start, "final": final,
+            "wall_s": round(time.perf_counter() - t0, 1)}
+
+
+class _CsvLog:
+    def __init__(self, path: Path, resume_step: int) -> None:
+        if path.exists():
+            lines = path.read_text().splitlines()
+            kept = [lines[0]] + [ln for ln in lines[1:] if ln.split(",")[0].isdigit() and int(ln.split(",")[0]) <= resume_step]
+            path.write_text("\n".join(kept) + "\n")
+        new = not path.exists()
+        self._f = open(path, "a", newline="")
+        self._w = csv.writer(self._f)
+        if new:
+            self._w.writerow(["step", "loss", "argmax_err_m", "argmax_err_deg", "lr", "wall_s"])
+
+    def writerow(self, row: list[Any]) -> None:
+        self._w.writerow(row)
+
+    def flush(self) -> None:
+        self._f.flush()
+
+
+def _open_log(path: Path, resume_step: int) -> _CsvLog:
+    return _CsvLog(path, resume_step)
