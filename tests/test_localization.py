@@ -137,8 +137,10 @@ class FakeLocalizer:
 def test_the_filter_tracks_then_finds_a_kidnapped_robot_again():
     errors = _kidnap_errors(FilterConfig())
     assert frames_to_recover(np.array(errors), 0) == 0
-    without_recovery = _kidnap_errors(FilterConfig(recovery_drop=math.inf))
+    without_recovery = _kidnap_errors(FilterConfig(recovery_drop=math.inf, global_check_every=0))
     assert min(without_recovery) > 2.0  # what recovery is for: the plain filter stays where it was
+    periodic_only = _kidnap_errors(FilterConfig(recovery_drop=math.inf, global_check_every=5))
+    assert frames_to_recover(np.array(periodic_only), 0) is not None  # the periodic global check finds it too
 
 
 def _kidnap_errors(cfg) -> list[float]:
@@ -160,7 +162,7 @@ def _kidnap_errors(cfg) -> list[float]:
     pose = np.array([4.0, 3.0, -2.0])  # carried off, the odometry says nothing
     loc.where = tuple(pose)
     first = pf.step(obs, np.zeros(3))
-    if math.isfinite(cfg.recovery_drop):
+    if cfg.global_check_every and math.isfinite(cfg.recovery_drop):
         assert first.info["injected"] > 0 and first.info["search"] == "global"  # the match collapsed: look everywhere
     return [np.hypot(*(pf.step(obs, np.zeros(3)).estimate[:2] - pose[:2])) for _ in range(10)]
 

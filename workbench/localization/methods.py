@@ -84,6 +84,7 @@ class CorrelationFilter:
                  cfg: FilterConfig = FilterConfig()) -> None:
         self.loc = loc
         self.pf = ParticleFilter(n_particles, rng, cfg)
+        self.frames = 0
 
     def start(self, obs: Observation, prior: np.ndarray | None) -> StepResult:
         query = self.loc.encode(obs.rgb, obs.depth, obs.K, obs.T)
@@ -109,10 +110,14 @@ class CorrelationFilter:
             search = "window"
         collapsed = self.pf.track_score(H.raw_score())
         self.pf.injected = 0
-        if collapsed:  # the match got much worse than it has been: look everywhere, inject the best places
-            if search != "global":
-                H, search = self.loc.global_heatmap(query), "global"
-            self.pf.inject(H)
+        self.frames += 1
+        cfg = self.pf.cfg
+        check = search != "global" and cfg.global_check_every > 0 and self.frames % cfg.global_check_every == 0
+        if collapsed or check:  # look everywhere; inject the best places if the match collapsed or is beaten
+            G = H if search == "global" else self.loc.global_heatmap(query)
+            if collapsed or G.raw_score() > H.raw_score() + cfg.global_gap:
+                self.pf.inject(G)
+                H, search = G, "global"
         self.pf.update(H)
         return self._result(H, search)
 

@@ -37,12 +37,18 @@ class FilterConfig:
     motion: MotionNoise = MotionNoise()
     alpha_slow: float = 0.05
     alpha_fast: float = 0.5
-    recovery_drop: float = 3.0  # inject when the fast average of the raw score falls this far below the slow one
+    recovery_drop: float = 5.0  # inject when the fast average of the raw score falls this far below the slow one
     inject_share: float = 0.5
-    # The heatmap is sharp and now and then confidently wrong (a repeated wall, a blank view): its
-    # log-probabilities are tempered and floored, so one bad frame cannot wipe out the right hypothesis.
-    likelihood_power: float = 0.5
-    likelihood_floor: float = 8.0  # no particle falls more than this (before tempering) below the best one
+    # A cloud that locked onto a look-alike place matches there about as well as it used to, so the
+    # averages do not collapse: every `global_check_every` frames the whole map is searched too, and a
+    # global best that beats the window's by `global_gap` logits also injects particles there.
+    global_check_every: int = 10
+    global_gap: float = 3.0
+    # The heatmap is now and then confidently wrong (a repeated wall, a blank view): its log-probabilities
+    # are floored, so one bad frame cannot wipe out the right hypothesis. Tempering (power < 1) was tried
+    # on a held-out training apartment and made tracking worse (0.53 m against 0.19 m at power 1).
+    likelihood_power: float = 1.0
+    likelihood_floor: float = 12.0  # no particle falls more than this (before tempering) below the best one
 
 
 def particle_count(free_area_m2: float, cfg: FilterConfig = FilterConfig()) -> int:

@@ -38,6 +38,7 @@ from workbench.rnrmap.mapfile import RNRMap
 
 SUCCESS_M = 0.5  # the paper's robustness rate: position error below this
 KIDNAP_MIN_M = 3.0
+KIDNAP_FALLBACK_M = 1.5  # when no later frame is KIDNAP_MIN_M away, the farthest one if at least this far
 RECOVERED_FRAMES = 5  # recovered = this many consecutive frames within SUCCESS_M
 DEFAULT_ODOM_NOISE = 0.1  # std of each increment's error as a share of its translation and rotation
 
@@ -151,15 +152,19 @@ def noisy(inc: np.ndarray, share: float, rng: np.random.Generator) -> np.ndarray
 
 
 def kidnapped(r: Replay, at_s: float) -> Replay:
-    """Cut from the first frame at or after `at_s` to the first later frame KIDNAP_MIN_M away; no odometry across."""
+    """Cut from the first frame at or after `at_s` to the first later frame KIDNAP_MIN_M away (else the farthest
+    later one); no odometry across the cut."""
     t = (np.array(r.stamps_ns) - r.stamps_ns[0]) * 1e-9
     k0 = int(np.searchsorted(t, at_s))
     if not 0 < k0 < len(t) - 1:
         raise UserInputError(None, f"--kidnap-at {at_s} s lies outside the replayed frames (0 .. {t[-1]:.1f} s)")
     dist = np.hypot(*(r.truth[k0:, :2] - r.truth[k0 - 1, :2]).T)
     far = np.nonzero(dist >= KIDNAP_MIN_M)[0]
-    if len(far) == 0:
-        raise UserInputError(None, f"no frame after {at_s} s lies {KIDNAP_MIN_M} m from the robot: nowhere to kidnap it to")
+    if len(far) == 0:  # a small place: the farthest later frame, if it is far enough to be lost
+        far = np.array([int(np.argmax(dist))])
+        if dist[far[0]] < KIDNAP_FALLBACK_M:
+            raise UserInputError(None, f"no frame after {at_s} s lies {KIDNAP_FALLBACK_M} m from the robot: "
+                                 "nowhere to kidnap it to")
     j = k0 + int(far[0])
     keep = list(range(k0)) + list(range(j, len(t)))
     inc = r.increments.copy()
