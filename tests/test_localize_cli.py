@@ -54,16 +54,18 @@ def test_localize_runs_every_method_and_writes_its_results(jackal, cli, tmp_path
     assert code == 2 and "--force" in err
 
 
-def test_the_trained_filter_beats_odometry_alone(jackal, cli, tmp_path):
-    """On a drive it never saw, RNR-Nav (shipped checkpoints) ends closer to the truth than dead reckoning."""
+def test_the_shipped_filter_finds_the_robot_from_a_global_start_and_tracks_it(jackal, cli, tmp_path):
+    """A drive the localizer never saw (its apartment, not this route): no start pose given, RNR-Nav with the
+    shipped checkpoints finds the robot on the whole map and stays within 0.5 m; the argmax alone does worse."""
     results = {}
-    for method in ("odometry", "rnrmap++-pf"):
+    for method in ("rnrmap++", "rnrmap++-pf"):
         code, out, err = cli("localize", jackal["session"], "--map", jackal["rnrmap++"], "--method", method,
-                             "--out", tmp_path / method, "--every", "3", "--odom-noise", "0.3", "--no-rrd", "--json")
+                             "--out", tmp_path / method, "--every", "3", "--no-rrd", "--json")
         assert code == 0, err
         results[method] = json.loads(out)
-    assert results["rnrmap++-pf"]["rr"] >= 0.9
-    assert results["rnrmap++-pf"]["e_dist_m"] < 0.5
+    pf = results["rnrmap++-pf"]
+    assert pf["start"] == "global" and pf["rr"] >= 0.9 and pf["e_dist_m"] < 0.4, pf
+    assert pf["e_dist_m"] <= results["rnrmap++"]["e_dist_m"]
 
 
 def test_localize_table_writes_the_table_ii_analog(jackal, cli, tmp_path):
@@ -72,7 +74,7 @@ def test_localize_table_writes_the_table_ii_analog(jackal, cli, tmp_path):
                          "--json")
     assert code == 0, err
     md = (tmp_path / "t" / "localize_table.md").read_text()
-    for name in ("Odometry alone", "RNR-Map++", "RNR-Map w/ PF", "0.119"):
+    for name in ("Odometry alone", "RNR-Map++", "RNR-Map w/ PF", "0.156 / 5.8 / 95.7"):
         assert name in md
     assert len(json.loads((tmp_path / "t" / "localize_table.json").read_text())["runs"]) == 3
 

@@ -206,12 +206,17 @@ def frames_to_recover(err_m: np.ndarray, at: int) -> int | None:
 
 
 def localize(config: LocalizeConfig) -> dict[str, Any]:
+    """Replay the session with one method; returns metrics.json's content (also written to config.out)."""
+    with torch.set_grad_enabled(config.method == "optim"):  # only the pose refinement needs gradients
+        return _localize(config)
+
+
+def _localize(config: LocalizeConfig) -> dict[str, Any]:
     out = Path(config.out)
     if (out / "metrics.json").exists() and not config.overwrite:
         raise UserInputError(out, "already holds a run (pass --force to overwrite it)")
     if config.every < 1:
         raise UserInputError(None, "--every must be at least 1")
-    torch.set_grad_enabled(config.method == "optim")
     rnrmap, gravity, encoder, described = load_resources(config)
     replay = read_replay(config, gravity)
     rng = np.random.default_rng(config.seed)
