@@ -10,7 +10,7 @@ import torch
 
 from workbench.localization.correlation import KeySpectrum, correlate_direct, correlate_window
 from workbench.localization.heatmap import Heatmap
-from workbench.localization.particle_filter import (FilterConfig, MotionNoise, ParticleFilter, sample_motion, systematic_resample,
+from workbench.localization.particle_filter import (FilterConfig, MotionNoise, sample_motion, systematic_resample,
                                                     weighted_mean)
 from workbench.localization.pose2d import between, compose, egocentric, planar_pose
 from workbench.localization.replay import Replay, frames_to_recover, kidnapped

@@ -11,7 +11,7 @@ from safetensors.torch import load_file, save_file
 
 from recorders.errors import UserInputError
 from recorders.file_modes import honour_umask
-from workbench.rnrmap.checkpoint import SHIPPED_DIR, sha256_of
+from workbench.rnrmap.checkpoint import SHIPPED_DIR, read_json_manifest, sha256_of
 from workbench.localization.network import LocalizerConfig, LocalizerNet
 
 FORMAT = "rnrnav.localizer/1"
@@ -40,15 +40,7 @@ def save_localizer(net: LocalizerNet, directory: str | Path, encoder: dict[str, 
 def load_localizer(directory: str | Path) -> tuple[LocalizerNet, dict[str, Any]]:
     """The network and manifest; missing, corrupt or foreign files are one-line UserInputErrors."""
     d = Path(directory)
-    path = d / MANIFEST
-    if not path.is_file():
-        raise UserInputError(d, f"not a localizer checkpoint (no {MANIFEST})")
-    try:
-        manifest = json.loads(path.read_text())
-    except (json.JSONDecodeError, UnicodeDecodeError) as exc:
-        raise UserInputError(path, f"is not valid JSON ({exc})") from None
-    if manifest.get("format") != FORMAT:
-        raise UserInputError(path, f"unknown localizer format {manifest.get('format')!r} (expected {FORMAT})")
+    manifest = read_json_manifest(d, MANIFEST, FORMAT, "a localizer checkpoint")
     weights = d / WEIGHTS
     if not weights.is_file() or sha256_of(weights) != manifest.get("sha256"):
         raise UserInputError(weights, "missing, or its sha256 does not match localizer.json (corrupt or replaced)")

@@ -10,7 +10,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from workbench.localization.heatmap import Heatmap
-from workbench.localization.pose2d import compose, wrap_angle
+from workbench.localization.pose2d import wrap_angle
 
 MAX_PARTICLES = 500  # the paper's
 

@@ -30,7 +30,7 @@ from workbench.localization.localizer import CorrelationLocalizer
 from workbench.localization.methods import (ENCODER_OF, METHODS, CorrelationArgmax, CorrelationFilter, LocNeRF,
                                             Observation, OdometryOnly, RenderOptimization, free_area_m2)
 from workbench.localization.particle_filter import particle_count
-from workbench.localization.pose2d import between, compose, planar_pose, wrap_angle
+from workbench.localization.pose2d import between, planar_pose, wrap_angle
 from workbench.rnrmap.camera import standardize
 from workbench.rnrmap.checkpoint import load_checkpoint, model_hash, shipped
 from workbench.rnrmap.gravity import GravityAlignment

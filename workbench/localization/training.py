@@ -30,7 +30,8 @@ from workbench.rnrmap.checkpoint import load_checkpoint, model_hash
 from workbench.rnrmap.dataset import load_scene
 from workbench.rnrmap.leakage import refuse_evaluation_sessions
 from workbench.rnrmap.model import RNRMapModel
-from workbench.rnrmap.registration import MapFrame, fuse, normalized
+from workbench.rnrmap.training import drop_rows_after
+from workbench.rnrmap.registration import MapFrame, normalized
 
 STATE_FILE = "train_state.pt"
 KEY_EVERY = 4  # of the loaded frames: these build the key map, the others are queries
@@ -195,10 +196,7 @@ def train_localizer(config: LocalizerTrainConfig) -> dict[str, Any]:
 
 class _CsvLog:
     def __init__(self, path: Path, resume_step: int) -> None:
-        if path.exists():
-            lines = path.read_text().splitlines()
-            kept = [lines[0]] + [ln for ln in lines[1:] if ln.split(",")[0].isdigit() and int(ln.split(",")[0]) <= resume_step]
-            path.write_text("\n".join(kept) + "\n")
+        drop_rows_after(path, resume_step)
         new = not path.exists()
         self._f = open(path, "a", newline="")
         self._w = csv.writer(self._f)

@@ -50,22 +50,27 @@ def save_checkpoint(model: RNRMapModel, directory: str | Path, meta: dict[str, A
     return d
 
 
-def read_manifest(directory: str | Path) -> dict[str, Any]:
+def read_json_manifest(directory: str | Path, name: str, fmt: str, what: str) -> dict[str, Any]:
+    """The JSON manifest `name` of a checkpoint directory with its format checked; UserInputErrors otherwise."""
     d = Path(directory)
-    if d.is_file() and d.name == MANIFEST:
+    if d.is_file() and d.name == name:
         d = d.parent
     if not d.exists():
         raise UserInputError(d, "no such checkpoint directory")
-    path = d / MANIFEST
+    path = d / name
     if not path.is_file():
-        raise UserInputError(d, f"not an rnrnav checkpoint (no {MANIFEST})")
+        raise UserInputError(d, f"not {what} (no {name})")
     try:
         manifest = json.loads(path.read_text())
     except (json.JSONDecodeError, UnicodeDecodeError) as exc:
         raise UserInputError(path, f"is not valid JSON ({exc})") from None
-    if manifest.get("format") != FORMAT:
-        raise UserInputError(path, f"unknown checkpoint format {manifest.get('format')!r} (expected {FORMAT})")
+    if manifest.get("format") != fmt:
+        raise UserInputError(path, f"unknown checkpoint format {manifest.get('format')!r} (expected {fmt})")
     return manifest
+
+
+def read_manifest(directory: str | Path) -> dict[str, Any]:
+    return read_json_manifest(directory, MANIFEST, FORMAT, "an rnrnav checkpoint")
 
 
 def load_checkpoint(directory: str | Path, expect_variant: str | None = None) -> tuple[RNRMapModel, dict[str, Any]]:

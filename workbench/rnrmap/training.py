@@ -232,16 +232,21 @@ def _save_state(path: Path, model: torch.nn.Module, opt: torch.optim.Optimizer, 
     tmp.replace(path)
 
 
+def drop_rows_after(path: Path, step: int) -> None:
+    """A resumed run's loss.csv: rows logged after the state it resumes from are dropped (they will be redone)."""
+    if path.exists():
+        lines = path.read_text().splitlines()
+        kept = [lines[0]] + [ln for ln in lines[1:] if ln.split(",")[0].isdigit() and int(ln.split(",")[0]) <= step]
+        path.write_text("\n".join(kept) + "\n")
+
+
 class _TrainLog:
     """Loss curves to CSV (appending on resume) and to Rerun, with sample renders now and then."""
 
     def __init__(self, out: Path, cfg: ModelConfig, rerun: bool, resume_step: int = 0) -> None:
         out.mkdir(parents=True, exist_ok=True)
         path = out / "loss.csv"
-        if path.exists():  # drop rows logged after the state we resume from (they will be redone)
-            lines = path.read_text().splitlines()
-            kept = [lines[0]] + [ln for ln in lines[1:] if ln.split(",")[0].isdigit() and int(ln.split(",")[0]) <= resume_step]
-            path.write_text("\n".join(kept) + "\n")
+        drop_rows_after(path, resume_step)
         new = not path.exists()
         self._file = open(path, "a", newline="")
         self._csv = csv.writer(self._file)
