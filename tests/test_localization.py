@@ -136,7 +136,7 @@ class FakeLocalizer:
 
 def test_the_filter_tracks_then_finds_a_kidnapped_robot_again():
     errors = _kidnap_errors(FilterConfig())
-    assert frames_to_recover(np.array(errors), 0) == 0
+    assert errors[0] > 2.0 and frames_to_recover(np.array(errors), 0) <= FilterConfig().global_confirm
     without_recovery = _kidnap_errors(FilterConfig(recovery_drop=math.inf, global_check_every=0))
     assert min(without_recovery) > 2.0  # what recovery is for: the plain filter stays where it was
     periodic_only = _kidnap_errors(FilterConfig(recovery_drop=math.inf, global_check_every=5))
@@ -161,10 +161,7 @@ def _kidnap_errors(cfg) -> list[float]:
         assert np.hypot(*(est[:2] - pose[:2])) < 0.3
     pose = np.array([4.0, 3.0, -2.0])  # carried off, the odometry says nothing
     loc.where = tuple(pose)
-    first = pf.step(obs, np.zeros(3))
-    if cfg.global_check_every and math.isfinite(cfg.recovery_drop):
-        assert first.info["injected"] > 0 and first.info["search"] == "global"  # the match collapsed: look everywhere
-    return [np.hypot(*(pf.step(obs, np.zeros(3)).estimate[:2] - pose[:2])) for _ in range(10)]
+    return [np.hypot(*(pf.step(obs, np.zeros(3)).estimate[:2] - pose[:2])) for _ in range(12)]
 
 
 def test_heatmap_reads_probabilities_at_particles_inside_and_outside_a_window():

@@ -85,6 +85,7 @@ class CorrelationFilter:
         self.loc = loc
         self.pf = ParticleFilter(n_particles, rng, cfg)
         self.frames = 0
+        self.suspect = 0  # consecutive frames on which the global best beat the cloud's window
 
     def start(self, obs: Observation, prior: np.ndarray | None) -> StepResult:
         query = self.loc.encode(obs.rgb, obs.depth, obs.K, obs.T)
@@ -112,12 +113,16 @@ class CorrelationFilter:
         self.pf.injected = 0
         self.frames += 1
         cfg = self.pf.cfg
-        check = search != "global" and cfg.global_check_every > 0 and self.frames % cfg.global_check_every == 0
-        if collapsed or check:  # look everywhere; inject the best places if the match collapsed or is beaten
+        check = search != "global" and (self.suspect > 0 or (
+            cfg.global_check_every > 0 and self.frames % cfg.global_check_every == 0))
+        if collapsed or check:  # look everywhere: is some other place a much better match, frame after frame?
             G = H if search == "global" else self.loc.global_heatmap(query)
-            if collapsed or G.raw_score() > H.raw_score() + cfg.global_gap:
+            beaten = G.raw_score() > H.raw_score() + cfg.global_gap
+            # a blank view matches badly everywhere (collapsed, not beaten); a look-alike view beats the cloud once
+            self.suspect = self.suspect + 1 if beaten else 0
+            if self.suspect >= cfg.global_confirm:
                 self.pf.inject(G)
-                H, search = G, "global"
+                H, search, self.suspect = G, "global", 0
         self.pf.update(H)
         return self._result(H, search)
 

@@ -37,13 +37,15 @@ class FilterConfig:
     motion: MotionNoise = MotionNoise()
     alpha_slow: float = 0.05
     alpha_fast: float = 0.5
-    recovery_drop: float = 5.0  # inject when the fast average of the raw score falls this far below the slow one
+    recovery_drop: float = 5.0  # search globally when the fast average of the raw score falls this far below the slow one
     inject_share: float = 0.5
     # A cloud that locked onto a look-alike place matches there about as well as it used to, so the
     # averages do not collapse: every `global_check_every` frames the whole map is searched too, and a
-    # global best that beats the window's by `global_gap` logits also injects particles there.
+    # global best that beats the window's by `global_gap` logits on `global_confirm` consecutive frames
+    # also injects particles there.
     global_check_every: int = 10
     global_gap: float = 3.0
+    global_confirm: int = 3  # ... on this many consecutive frames (one look-alike view must not move the cloud)
     # The heatmap is now and then confidently wrong (a repeated wall, a blank view): its log-probabilities
     # are floored, so one bad frame cannot wipe out the right hypothesis. Tempering (power < 1) was tried
     # on a held-out training apartment and made tracking worse (0.53 m against 0.19 m at power 1).
