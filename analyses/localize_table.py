@@ -16,7 +16,7 @@ from pathlib import Path
 from typing import Any
 
 from recorders.errors import UserInputError, require_file
-from workbench.localization.methods import ENCODER_OF, METHODS
+from workbench.localization.method_names import ENCODER_OF, METHODS
 from workbench.localization.replay import LocalizeConfig, localize
 from workbench.mapping import BuildMapConfig, build_map
 from workbench.rnrmap.checkpoint import shipped

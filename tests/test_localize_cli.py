@@ -130,6 +130,13 @@ def test_train_localizer_resumes_and_refuses_evaluation_sessions(jackal, cli, tm
 
     net, manifest = load_localizer(out)
     assert manifest["encoder"]["variant"] == "rnrmap++" and net.config.angles == 8
+    # fine-tuning on whole maps from that checkpoint; a localizer of another shape is refused
+    base = ("train", "localizer", "--encoder", "workbench/checkpoints/rnrmappp", "--sessions", jackal["session"],
+            "--batch", "1", "--angles", "8", "--steps", "1")
+    code, _, err = cli(*base, "--out", tmp_path / "ft", "--init", out, "--crop", "999", "--json")
+    assert code == 0, err
+    err = _one_line_error(cli, *base, "--out", tmp_path / "ft2", "--init", "workbench/checkpoints/localizer/rnrmappp")
+    assert "another shape" in err
     (out / "localizer.safetensors").write_bytes(b"x" + (out / "localizer.safetensors").read_bytes()[1:])
     err = _one_line_error(cli, "localize", jackal["session"], "--map", jackal["rnrmap++"], "--out", tmp_path / "x",
                           "--localizer", out)

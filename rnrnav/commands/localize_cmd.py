@@ -9,8 +9,7 @@ from rnrnav.output import print_result
 
 
 def register(sub: argparse._SubParsersAction) -> None:
-    from workbench.localization.methods import METHODS
-    from workbench.localization.replay import DEFAULT_ODOM_NOISE
+    from workbench.localization.method_names import DEFAULT_ODOM_NOISE, METHODS  # light: no torch at parse time
 
     p = sub.add_parser("localize", help="replay a session against a map and score a localization method",
                        description="Replay a recorded session against a map: per frame a pose estimate (x, y, heading "

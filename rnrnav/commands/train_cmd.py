@@ -52,6 +52,8 @@ def register(sub: argparse._SubParsersAction) -> None:
     loc.add_argument("--every", type=int, default=3, help="use every n-th frame of the sessions")
     loc.add_argument("--seed", type=int, default=0)
     loc.add_argument("--threads", type=int, default=0, help="torch threads (0: default)")
+    loc.add_argument("--crop", type=int, default=48, help="key window side in cells (128 or more: whole maps)")
+    loc.add_argument("--init", type=Path, help="start from this localizer checkpoint (same encoder)")
     loc.add_argument("--json", action="store_true", help="print the result as JSON")
     loc.set_defaults(run=run_localizer)
 
@@ -61,7 +63,8 @@ def run_localizer(args: argparse.Namespace) -> int:
 
     result = train_localizer(LocalizerTrainConfig(tuple(args.sessions), args.encoder, args.out, args.steps, args.lr,
                                                   args.batch, args.every, angles=args.angles, seed=args.seed,
-                                                  threads=args.threads, progress=not args.json))
+                                                  threads=args.threads, progress=not args.json, crop=args.crop,
+                                                  init=args.init))
     print_result(args.json, result, lambda: (
         f"trained the localizer to step {result['steps']} in {result['wall_s']:.0f} s (from step "
         f"{result['resumed_from']}); last 50 steps: loss {result['final']['loss']}, argmax error "

@@ -18,6 +18,7 @@ import torch.nn.functional as F
 
 from workbench.localization.heatmap import Heatmap
 from workbench.localization.localizer import CorrelationLocalizer
+from workbench.localization.method_names import ENCODER_OF, METHODS  # noqa: F401 - re-exported
 from workbench.localization.particle_filter import FilterConfig, MotionNoise, ParticleFilter, sample_motion, weighted_mean
 from workbench.localization.pose2d import compose, egocentric
 from workbench.localization.render_probe import camera_directions, camera_pose, ray_depths, render_small
@@ -25,8 +26,6 @@ from workbench.rnrmap.camera import ray_depth
 from workbench.rnrmap.mapfile import OCC_FREE, RNRMap
 from workbench.rnrmap.model import RNRMapModel
 
-METHODS = ("odometry", "rnrmap", "rnrmap-pf", "rnrmap++", "rnrmap++-pf", "locnerf", "optim")
-ENCODER_OF = {"rnrmap": "rnrmap", "rnrmap-pf": "rnrmap", "rnrmap++": "rnrmap++", "rnrmap++-pf": "rnrmap++"}
 GLOBAL_WINDOW_SHARE = 0.35  # a cloud whose box covers more of the map than this is searched globally (FFT)
 WINDOW_MARGIN_M = 0.5
 

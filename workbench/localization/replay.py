@@ -27,7 +27,8 @@ from recorders.trajectory import Trajectory
 from recorders.sources.text_formats import write_tum_trajectory
 from workbench.localization.checkpoint import load_localizer, shipped_localizer
 from workbench.localization.localizer import CorrelationLocalizer
-from workbench.localization.methods import (ENCODER_OF, METHODS, CorrelationArgmax, CorrelationFilter, LocNeRF,
+from workbench.localization.method_names import DEFAULT_ODOM_NOISE, ENCODER_OF, METHODS
+from workbench.localization.methods import (CorrelationArgmax, CorrelationFilter, LocNeRF,
                                             Observation, OdometryOnly, RenderOptimization, free_area_m2)
 from workbench.localization.particle_filter import particle_count
 from workbench.localization.pose2d import between, planar_pose, wrap_angle
@@ -40,7 +41,6 @@ SUCCESS_M = 0.5  # the paper's robustness rate: position error below this
 KIDNAP_MIN_M = 3.0
 KIDNAP_FALLBACK_M = 1.5  # when no later frame is KIDNAP_MIN_M away, the farthest one if at least this far
 RECOVERED_FRAMES = 5  # recovered = this many consecutive frames within SUCCESS_M
-DEFAULT_ODOM_NOISE = 0.1  # std of each increment's error as a share of its translation and rotation
 
 
 @dataclass(frozen=True)

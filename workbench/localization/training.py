@@ -55,6 +55,8 @@ class LocalizerTrainConfig:
     checkpoint_every: int = 100
     device: str = "cpu"
     progress: bool = False
+    crop: int = CROP  # key window side in cells; the map's size or more trains on whole maps, as localize runs
+    init: Path | None = None  # a localizer checkpoint to start from (fine-tuning)
 
 
 @dataclass
@@ -102,25 +104,31 @@ def prepare_scene(model: RNRMapModel, path: Path, every: int, max_queries: int, 
 
 
 def example_loss(net: LocalizerNet, scene: TrainingScene, q: int, rng: np.random.Generator,
-                 angles: torch.Tensor) -> tuple[torch.Tensor, dict[str, float]]:
-    """Cross-entropy of one query over the U x V x R heatmap of a key window around its true pose."""
+                 angles: torch.Tensor, crop: int = CROP) -> tuple[torch.Tensor, dict[str, float]]:
+    """Cross-entropy of one query over the U x V x R heatmap of a key window around its true pose
+    (the whole map when `crop` is at least its size)."""
     R = angles.shape[0]
     cu, cv = scene.truth_cells[q].tolist()
     iu, iv = int(round(cu)), int(round(cv))
-    u0 = iu - int(rng.integers(MARGIN, CROP - MARGIN))
-    v0 = iv - int(rng.integers(MARGIN, CROP - MARGIN))
-    M, N = _crop(scene.M, scene.N, u0, v0, CROP)
+    U = scene.N.shape[0]
+    if crop >= U:
+        side, u0, v0 = U, 0, 0
+    else:
+        side = crop
+        u0 = iu - int(rng.integers(MARGIN, side - MARGIN))
+        v0 = iv - int(rng.integers(MARGIN, side - MARGIN))
+    M, N = _crop(scene.M, scene.N, u0, v0, side)
     key = net.key_features(M, N)
     M_r, N_r = rotated_queries(scene.M_q[q], scene.N_q[q], angles)
     qf = net.query_features(M_r, N_r)
-    logits = net.logits(KeySpectrum(key, qf.shape[-1]).correlate(qf))  # (R, CROP, CROP)
+    logits = net.logits(KeySpectrum(key, qf.shape[-1]).correlate(qf))  # (R, side, side)
     r = int(round(float(scene.truth_yaw[q]) / (2 * math.pi / R))) % R
-    target = torch.tensor([(r * CROP + (iu - u0)) * CROP + (iv - v0)])
+    target = torch.tensor([(r * side + (iu - u0)) * side + (iv - v0)])
     loss = F.cross_entropy(logits.reshape(1, -1), target)
     with torch.no_grad():
         best = int(logits.reshape(-1).argmax())
-        br, rest = divmod(best, CROP * CROP)
-        bu, bv = divmod(rest, CROP)
+        br, rest = divmod(best, side * side)
+        bu, bv = divmod(rest, side)
         err_m = math.hypot(bu - (iu - u0), bv - (iv - v0)) * scene.frame.grid.cell_m
         err_deg = abs(((br - r) * 360 / R + 180) % 360 - 180)
     return loss, {"loss": loss.item(), "err_m": err_m, "err_deg": err_deg}
@@ -147,6 +155,13 @@ def train_localizer(config: LocalizerTrainConfig) -> dict[str, Any]:
               for s in progress(config.sessions, len(config.sessions), "encode sessions", config.progress)]
     lcfg = LocalizerConfig(latent_dim=encoder.config.latent_dim, angles=config.angles)
     net = LocalizerNet(lcfg)
+    if config.init is not None:
+        from workbench.localization.checkpoint import load_localizer
+
+        init, init_manifest = load_localizer(config.init)
+        if init_manifest.get("encoder", {}).get("model_sha256") != model_hash(manifest) or init.config != lcfg:
+            raise UserInputError(config.init, "is a localizer for another encoder or of another shape")
+        net.load_state_dict(init.state_dict())
     opt = torch.optim.Adam(net.parameters(), lr=config.lr)
     out = Path(config.out)
     out.mkdir(parents=True, exist_ok=True)
@@ -173,7 +188,7 @@ def train_localizer(config: LocalizerTrainConfig) -> dict[str, Any]:
         stats = []
         for _ in range(config.batch):
             scene = scenes[int(rng.integers(len(scenes)))]
-            loss, st = example_loss(net, scene, int(rng.integers(scene.M_q.shape[0])), rng, angles)
+            loss, st = example_loss(net, scene, int(rng.integers(scene.M_q.shape[0])), rng, angles, config.crop)
             (loss / config.batch).backward()
             stats.append(st)
         opt.step()
@@ -189,7 +204,8 @@ def train_localizer(config: LocalizerTrainConfig) -> dict[str, Any]:
     tail = window[-50:] or [{"loss": float("nan"), "err_m": float("nan"), "err_deg": float("nan")}]
     final = {k: round(float(np.mean([w[k] for w in tail])), 4) for k in tail[0]}
     save_localizer(net, out, enc, {"steps": config.steps, "sessions": [Path(s).name for s in config.sessions],
-                                   "final": final, "crop_cells": CROP, "every": config.every})
+                                   "final": final, "crop_cells": config.crop, "every": config.every,
+                                   "init": str(config.init) if config.init else None})
     return {"out": str(out), "steps": config.steps, "resumed_from": start, "final": final,
             "wall_s": round(time.perf_counter() - t0, 1)}
 
