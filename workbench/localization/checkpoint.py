@@ -7,11 +7,10 @@ import json
 from pathlib import Path
 from typing import Any
 
-from safetensors.torch import load_file, save_file
+from safetensors.torch import load_file
 
 from recorders.errors import UserInputError
-from recorders.file_modes import honour_umask
-from workbench.rnrmap.checkpoint import SHIPPED_DIR, read_json_manifest, sha256_of
+from workbench.rnrmap.checkpoint import SHIPPED_DIR, read_json_manifest, sha256_of, write_checkpoint
 from workbench.localization.network import LocalizerConfig, LocalizerNet
 
 FORMAT = "rnrnav.localizer/1"
@@ -25,16 +24,8 @@ def shipped_localizer(variant: str) -> Path:
 
 
 def save_localizer(net: LocalizerNet, directory: str | Path, encoder: dict[str, str], meta: dict[str, Any]) -> Path:
-    d = Path(directory)
-    d.mkdir(parents=True, exist_ok=True)
-    tmp = d / (WEIGHTS + ".partial")
-    save_file({k: v.detach().contiguous().cpu() for k, v in net.state_dict().items()}, str(tmp))
-    honour_umask(tmp)
-    tmp.replace(d / WEIGHTS)
-    manifest = {"format": FORMAT, "config": json.loads(net.config.to_json()), "sha256": sha256_of(d / WEIGHTS),
-                "encoder": encoder, "meta": meta}
-    (d / MANIFEST).write_text(json.dumps(manifest, indent=2, sort_keys=True) + "\n")
-    return d
+    return write_checkpoint(net, directory, WEIGHTS, MANIFEST, {
+        "format": FORMAT, "config": json.loads(net.config.to_json()), "encoder": encoder, "meta": meta})
 
 
 def load_localizer(directory: str | Path) -> tuple[LocalizerNet, dict[str, Any]]:

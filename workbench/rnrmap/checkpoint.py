@@ -37,17 +37,24 @@ def shipped(variant: str) -> Path:
     return SHIPPED_DIR / variant.replace("+", "p")
 
 
-def save_checkpoint(model: RNRMapModel, directory: str | Path, meta: dict[str, Any] | None = None) -> Path:
+def write_checkpoint(module: Any, directory: str | Path, weights: str, manifest_name: str,
+                     manifest: dict[str, Any]) -> Path:
+    """Weights (written as .partial, renamed when complete, honouring the umask), then the JSON manifest
+    with their sha256 added; shared by model and localizer checkpoints."""
     d = Path(directory)
     d.mkdir(parents=True, exist_ok=True)
-    tmp = d / (WEIGHTS + ".partial")
-    save_file({k: v.detach().contiguous().cpu() for k, v in model.state_dict().items()}, str(tmp))
+    tmp = d / (weights + ".partial")
+    save_file({k: v.detach().contiguous().cpu() for k, v in module.state_dict().items()}, str(tmp))
     honour_umask(tmp)
-    tmp.replace(d / WEIGHTS)
-    manifest = {"format": FORMAT, "config": json.loads(model.config.to_json()), "sha256": sha256_of(d / WEIGHTS),
-                "meta": meta or {}}
-    (d / MANIFEST).write_text(json.dumps(manifest, indent=2, sort_keys=True) + "\n")
+    tmp.replace(d / weights)
+    manifest = {**manifest, "sha256": sha256_of(d / weights)}
+    (d / manifest_name).write_text(json.dumps(manifest, indent=2, sort_keys=True) + "\n")
     return d
+
+
+def save_checkpoint(model: RNRMapModel, directory: str | Path, meta: dict[str, Any] | None = None) -> Path:
+    return write_checkpoint(model, directory, WEIGHTS, MANIFEST, {
+        "format": FORMAT, "config": json.loads(model.config.to_json()), "meta": meta or {}})
 
 
 def read_json_manifest(directory: str | Path, name: str, fmt: str, what: str) -> dict[str, Any]:
