@@ -100,13 +100,13 @@ class CorrelationFilter:
     def step(self, obs: Observation, d: np.ndarray) -> StepResult:
         self.pf.predict(d)
         query = self.loc.encode(obs.rgb, obs.depth, obs.K, obs.T)
-        lo, hi, yaw_dev = self.pf.spread()
+        lo, hi, yaw, yaw_dev = self.pf.spread()
         lo, hi = lo - WINDOW_MARGIN_M, hi + WINDOW_MARGIN_M
         g = self.loc.frame.grid
         if self.loc.window_cells(lo, hi) > GLOBAL_WINDOW_SHARE * g.size_u * g.size_v:
             H, search = self.loc.global_heatmap(query), "global"
         else:
-            H = self.loc.window_heatmap(query, lo, hi, float(self.pf.estimate()[2]), yaw_dev + math.radians(10))
+            H = self.loc.window_heatmap(query, lo, hi, yaw, yaw_dev + math.radians(10))
             search = "window"
         collapsed = self.pf.track_score(H.raw_score())
         self.pf.injected = 0

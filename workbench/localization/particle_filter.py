@@ -47,10 +47,9 @@ class FilterConfig:
     global_gap: float = 3.0
     global_confirm: int = 3  # ... on this many consecutive frames (one look-alike view must not move the cloud)
     # The heatmap is now and then confidently wrong (a repeated wall, a blank view): its log-probabilities
-    # are floored, so one bad frame cannot wipe out the right hypothesis. Tempering (power < 1) was tried
-    # on a held-out training apartment and made tracking worse (0.53 m against 0.19 m at power 1).
-    likelihood_power: float = 1.0
-    likelihood_floor: float = 12.0  # no particle falls more than this (before tempering) below the best one
+    # are floored, so one bad frame cannot wipe out the right hypothesis. Tempering them (a power of 0.5)
+    # was tried on a held-out training apartment and tracked worse (0.53 m against 0.19 m untempered).
+    likelihood_floor: float = 12.0  # no particle falls more than this below the best one
 
 
 def particle_count(free_area_m2: float, cfg: FilterConfig = FilterConfig()) -> int:
@@ -125,7 +124,7 @@ class ParticleFilter:
     def update(self, H: Heatmap) -> None:
         """Weights times softmax(H) at each particle; systematic resampling when N_eff < N_p / 2."""
         lp = H.log_prob_at(self.particles)
-        lp = np.maximum(lp, lp.max() - self.cfg.likelihood_floor) * self.cfg.likelihood_power
+        lp = np.maximum(lp, lp.max() - self.cfg.likelihood_floor)
         logw = np.log(self.weights + 1e-300) + lp
         w = np.exp(logw - logw.max())
         self.weights = w / w.sum()
@@ -155,8 +154,8 @@ class ParticleFilter:
     def estimate(self) -> np.ndarray:
         return weighted_mean(self.particles, self.weights)
 
-    def spread(self) -> tuple[np.ndarray, np.ndarray, float]:
-        """Bounding box (lo xy, hi xy) of the cloud and the largest heading deviation from the estimate."""
-        est = self.estimate()
-        dev = np.abs(wrap_angle(self.particles[:, 2] - est[2]))
-        return self.particles[:, :2].min(0), self.particles[:, :2].max(0), float(dev.max())
+    def spread(self) -> tuple[np.ndarray, np.ndarray, float, float]:
+        """Bounding box (lo xy, hi xy) of the cloud, the estimate's heading and the largest deviation from it."""
+        yaw = float(self.estimate()[2])
+        dev = np.abs(wrap_angle(self.particles[:, 2] - yaw))
+        return self.particles[:, :2].min(0), self.particles[:, :2].max(0), yaw, float(dev.max())

@@ -63,5 +63,5 @@ def render_small(model: RNRMapModel, M: torch.Tensor, N: torch.Tensor, frame: Ma
     """A differentiable render (1, 3, height // 2, width // 2) at half the standardised resolution, samples
     placed around the observed depth (depth_hint (1, height // 2, width // 2))."""
     K_half = scale_intrinsics_t(K, 0.5)
-    return model.render(M[None] * N[None, None], N[None], frame, K_half, T, height // 2, width // 2, depth_hint)
+    return model.decoder(M[None], N[None], frame, K_half, T, height // 2, width // 2, depth_hint)  # M is already S / N
 

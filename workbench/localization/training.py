@@ -177,7 +177,7 @@ def train_localizer(config: LocalizerTrainConfig) -> dict[str, Any]:
         start = int(state["step"])
         rng = np.random.default_rng(config.seed + start)
     angles = headings(config.angles)
-    log = _open_log(out / "loss.csv", start)
+    log = _CsvLog(out / "loss.csv", start)
     t0 = time.perf_counter()
     window: list[dict[str, float]] = []
     for step in progress(range(start, config.steps), config.steps - start, "train localizer", config.progress):
@@ -201,6 +201,7 @@ def train_localizer(config: LocalizerTrainConfig) -> dict[str, Any]:
             torch.save({"net": net.state_dict(), "opt": opt.state_dict(), "step": step + 1, "encoder": enc}, tmp)
             tmp.replace(state_path)
             log.flush()
+    log.close()
     tail = window[-50:] or [{"loss": float("nan"), "err_m": float("nan"), "err_deg": float("nan")}]
     final = {k: round(float(np.mean([w[k] for w in tail])), 4) for k in tail[0]}
     save_localizer(net, out, enc, {"steps": config.steps, "sessions": [Path(s).name for s in config.sessions],
@@ -225,6 +226,6 @@ class _CsvLog:
     def flush(self) -> None:
         self._f.flush()
 
+    def close(self) -> None:
+        self._f.close()
 
-def _open_log(path: Path, resume_step: int) -> _CsvLog:
-    return _CsvLog(path, resume_step)
