@@ -196,3 +196,34 @@ def log_localization_step(rec: Any, stamp_ns: int, index: int, estimate: np.ndar
         rec.log(f"{LOCALIZATION_PLOTS}/heatmap", rr.DepthImage(heatmap, colormap="turbo"))
     rec.log(f"{LOCALIZATION_PLOTS}/error_m", rr.Scalars(float(error_m)))
     rec.log(f"{LOCALIZATION_PLOTS}/error_deg", rr.Scalars(float(error_deg)))
+
+
+# --- navigation episodes ------------------------------------------------------------------------
+
+NAVIGATION = "world/navigation"
+
+
+def log_navigation_grid(rec: Any, blocked: np.ndarray, origin_xy: np.ndarray, resolution_m: float) -> None:
+    """The planning grid once, as points on the floor (blocked cells only: the free space is what is left)."""
+    rr = _rr()
+    iy, ix = np.nonzero(blocked[::2, ::2])
+    pts = np.column_stack([origin_xy[0] + (2 * ix + 1) * resolution_m, origin_xy[1] + (2 * iy + 1) * resolution_m,
+                           np.zeros(len(ix))]).astype(np.float32)
+    rec.log(f"{NAVIGATION}/blocked", rr.Points3D(pts, colors=[(90, 90, 90)], radii=resolution_m), static=True)
+
+
+def log_navigation_step(rec: Any, episode: int, stamp_ns: int, index: int, estimate: np.ndarray, truth: np.ndarray,
+                        goal: np.ndarray, goal_estimate: np.ndarray, path: np.ndarray | None, action: str) -> None:
+    """One action of an episode: estimated and true base poses (arrows), the goal (true, as localized), the path."""
+    rr = _rr()
+    set_frame_time(rec, stamp_ns, index)
+    base = f"{NAVIGATION}/episode_{episode:02d}"
+    for name, pose, colour in (("estimate", estimate, (60, 140, 240)), ("ground_truth", truth, (40, 200, 80))):
+        rec.log(f"{base}/{name}", rr.Arrows3D(origins=[[pose[0], pose[1], 0.02]],
+                                              vectors=[[0.4 * np.cos(pose[2]), 0.4 * np.sin(pose[2]), 0]], colors=[colour]))
+    rec.log(f"{base}/goal", rr.Points3D([[goal[0], goal[1], 0.02], [goal_estimate[0], goal_estimate[1], 0.02]],
+                                        colors=[(220, 40, 40), (200, 40, 200)], radii=0.08))
+    if path is not None:
+        rec.log(f"{base}/path", rr.LineStrips3D([np.column_stack([path, np.full(len(path), 0.01)])],
+                                                colors=[(255, 170, 0)]))
+    rec.log(f"navigation/episode_{episode:02d}/action", rr.TextLog(action))

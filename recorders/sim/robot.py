@@ -32,9 +32,14 @@ class Observation:
 
 
 class Robot(Protocol):
+    """What navigation may use of a robot: the camera's frame, one discrete action (returning the wheel
+    odometry after it), and where the camera sits on the base (the /tf_static mount)."""
+
     def observe(self) -> Observation: ...
 
     def act(self, action: Action) -> OdometrySample: ...
+
+    def camera_mount(self) -> np.ndarray: ...
 
 
 class SimRobot:
@@ -69,3 +74,7 @@ class SimRobot:
         for _ in self.jackal.execute(action, CONTROL_DT_S):
             self.steps += 1
         return self.jackal.odometry(self.stamp_ns)
+
+    def camera_mount(self) -> np.ndarray:
+        """base_link -> camera optical frame (4, 4), as the robot's /tf_static publishes it."""
+        return self.jackal.T_base_camera()

@@ -14,6 +14,8 @@ from dataclasses import dataclass, field
 import cv2
 import numpy as np
 
+from recorders.grid_planning import OccupancyGrid  # noqa: F401 - re-exported: worlds expose their free space as one
+
 TEXTURE_SIZE = 256
 OBSTACLE_TOP_M = 0.6  # anything that starts below this height blocks the robot's body
 GRID_RESOLUTION_M = 0.05
@@ -41,42 +43,6 @@ class Landmark:
         n /= max(1e-9, float(np.linalg.norm(n)))
         x, y = self.position[:2] + distance_m * n
         return float(x), float(y), float(np.arctan2(-n[1], -n[0]))
-
-
-@dataclass(frozen=True)
-class OccupancyGrid:
-    """`occupied[iy, ix]` over cells of `resolution_m`, cell (0, 0) spanning `origin_xy` upward."""
-
-    origin_xy: np.ndarray  # (2,)
-    resolution_m: float
-    occupied: np.ndarray  # (NY, NX) bool
-
-    def cell_of(self, xy: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        xy = np.atleast_2d(np.asarray(xy, dtype=float))
-        ij = np.floor((xy - self.origin_xy) / self.resolution_m).astype(int)
-        return ij[:, 1], ij[:, 0]  # (iy, ix)
-
-    def center_of(self, iy: np.ndarray, ix: np.ndarray) -> np.ndarray:
-        return self.origin_xy + (np.stack([ix, iy], axis=-1) + 0.5) * self.resolution_m
-
-    def is_free(self, xy: np.ndarray) -> np.ndarray:
-        """(N,) bool for points (N, 2); outside the grid counts as occupied."""
-        iy, ix = self.cell_of(xy)
-        ny, nx = self.occupied.shape
-        inside = (iy >= 0) & (iy < ny) & (ix >= 0) & (ix < nx)
-        out = np.zeros(len(iy), dtype=bool)
-        out[inside] = ~self.occupied[iy[inside], ix[inside]]
-        return out
-
-    def inflated(self, radius_m: float) -> "OccupancyGrid":
-        """Configuration space of a disc robot of `radius_m`: obstacles grown by the radius plus half a
-        cell diagonal, since the robot may stand anywhere inside a free cell."""
-        r = int(np.ceil((radius_m + self.resolution_m * np.sqrt(0.5)) / self.resolution_m))
-        if r <= 0:
-            return self
-        kernel = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (2 * r + 1, 2 * r + 1))
-        grown = cv2.dilate(self.occupied.astype(np.uint8), kernel, borderType=cv2.BORDER_CONSTANT, borderValue=1)
-        return OccupancyGrid(self.origin_xy, self.resolution_m, grown.astype(bool))
 
 
 @dataclass

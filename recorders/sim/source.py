@@ -6,6 +6,7 @@ that instant, the true camera pose as /ground_truth/pose, and base_link -> camer
 
 from __future__ import annotations
 
+import itertools
 import math
 from dataclasses import dataclass, replace
 from pathlib import Path
@@ -24,6 +25,7 @@ from recorders.sim.routes import route_commands
 from recorders.sim.worlds import make_world
 
 ROUTES = ("survey", "random", "landmarks")
+_END = object()
 ODOM_HZ = 50
 
 
@@ -31,7 +33,7 @@ ODOM_HZ = 50
 class SimConfig:
     world: str = "lab"  # lab, corridor or apartment:SEED
     route: str = "survey"
-    seconds: float = 60.0
+    seconds: float | None = 60.0  # None: drive the route's tour once (survey, landmarks) and stop when it ends
     seed: int = 0
     width: int = 640
     height: int = 480
@@ -82,9 +84,12 @@ class SimSource:
         odom_every = PHYSICS_HZ // ODOM_HZ
         frame_every = PHYSICS_HZ // int(self.kinect.rate_hz)
         yield StaticTransformSample(robot.stamp_ns, robot.jackal.T_base_camera())
-        commands = route_commands(self.world, robot.jackal, self.config.route, self.rng, CONTROL_DT_S)
-        n_steps = int(round(self.config.seconds * PHYSICS_HZ))
-        for step in range(n_steps + 1):
+        whole_tour = self.config.seconds is None
+        commands = route_commands(self.world, robot.jackal, self.config.route, self.rng, CONTROL_DT_S,
+                                  repeat=not whole_tour)
+        n_steps = None if whole_tour else int(round(self.config.seconds * PHYSICS_HZ))
+        ended = False
+        for step in itertools.count():
             if step % odom_every == 0:
                 yield robot.jackal.odometry(robot.stamp_ns)
             if step % frame_every == 0:
@@ -92,9 +97,10 @@ class SimSource:
                 obs = robot.observe()
                 yield (CameraSample(stamp, K, w, h), ColorSample(stamp, rgb=obs.rgb), DepthSample(stamp, obs.depth_mm))
                 yield PoseSample(stamp, "ground_truth", robot.jackal.T_world_camera())
-            if step == n_steps:
+            if step == n_steps or ended:
                 break
-            next(commands, None)  # the route drives jackal.step for one control step
+            # the route drives jackal.step for one control step; a tour driven once ends with its last frame
+            ended = next(commands, _END) is _END and whole_tour
             robot.steps += 1
 
 

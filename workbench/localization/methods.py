@@ -22,7 +22,7 @@ from workbench.localization.method_names import ENCODER_OF, METHODS  # noqa: F40
 from workbench.localization.particle_filter import FilterConfig, MotionNoise, ParticleFilter, sample_motion, weighted_mean
 from workbench.localization.pose2d import compose, egocentric
 from workbench.localization.render_probe import camera_directions, camera_pose, ray_depths, render_small
-from workbench.rnrmap.camera import ray_depth
+from workbench.rnrmap.camera import ray_depth, scale_intrinsics_t
 from workbench.rnrmap.mapfile import OCC_FREE, RNRMap
 from workbench.rnrmap.model import RNRMapModel
 
@@ -194,14 +194,24 @@ class LocNeRF:
         return result
 
 
+def shrunk(obs: Observation, scale: float) -> Observation:
+    """The same frame `scale` times the size: colour by area, depth by nearest (never mixing two surfaces)."""
+    H, W = obs.depth.shape[-2:]
+    h, w = max(4, int(round(H * scale))) // 2 * 2, max(4, int(round(W * scale))) // 2 * 2
+    rgb = F.interpolate(obs.rgb, size=(h, w), mode="area")
+    depth = F.interpolate(obs.depth[:, None], size=(h, w), mode="nearest-exact")[:, 0]
+    return Observation(rgb, depth, scale_intrinsics_t(obs.K, w / W), obs.T)
+
+
 class RenderOptimization:
     """RNR-Map's refinement: from the odometry prior, Adam on (x, y, yaw), learning rate 1e-3, 10 iterations,
     200 random pixels, loss L1 colour + L1 depth / 10; the lowest-loss pose is kept."""
 
     def __init__(self, model: RNRMapModel, rnrmap: RNRMap, rng: np.random.Generator, iterations: int = 10,
-                 lr: float = 1e-3, pixels: int = 200) -> None:
+                 lr: float = 1e-3, pixels: int = 200, scale: float = 1.0) -> None:
         self.model, self.map, self.rng = model, rnrmap, rng
         self.iterations, self.lr, self.pixels = iterations, lr, pixels
+        self.scale = scale  # < 1: the frame is shrunk first, so each iteration renders scale^2 as many rays
         self.pose = np.zeros(3)
         for p in model.parameters():
             p.requires_grad_(False)
@@ -215,6 +225,8 @@ class RenderOptimization:
         return self._refine(obs)
 
     def _refine(self, obs: Observation) -> StepResult:
+        if self.scale != 1.0:
+            obs = shrunk(obs, self.scale)
         H, W = obs.depth.shape[-2:]
         h, w = H // 2, W // 2
         target_rgb = F.interpolate(obs.rgb, size=(h, w), mode="area")

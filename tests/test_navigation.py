@@ -1,0 +1,209 @@
+"""Navigation: the planning grid, the planner's discrete actions, the closed loop on the Robot protocol, the
+episode scoring, and `rnrnav navigate` / `navigate-table` end to end on a short survey."""
+
+from __future__ import annotations
+
+import csv
+import json
+import math
+from pathlib import Path
+from types import SimpleNamespace
+
+import numpy as np
+import pytest
+
+from analyses.navigation_episodes import episode_pairs, failure_cause, lost_at, viewpoints
+from recorders.errors import UserInputError
+from recorders.grid_planning import OccupancyGrid
+from recorders.sim.jackal import Action, OdometryNoise
+from recorders.sim.kinect import KinectConfig
+from recorders.sim.robot import SimRobot
+from recorders.sim.source import SimConfig, record_simulation
+from recorders.sim.worlds import make_world
+from workbench.localization.methods import OdometryOnly
+from workbench.localization.pose2d import planar_pose
+from workbench.navigation.navigator import NavigationConfig, base_of, camera_offset, navigate
+from workbench.navigation.planner import Planner
+from workbench.navigation.planning_grid import ROBOT_RADIUS_M, SAFETY_MARGIN_M, nearest_free, planning_grid
+from workbench.rnrmap.mapfile import OCC_FREE, OCC_OCCUPIED, OCC_UNKNOWN
+
+RES = 0.05
+
+
+def fake_map(occ: np.ndarray) -> SimpleNamespace:
+    """What planning_grid reads of an .rnrmap: its occupancy layer."""
+    import torch
+
+    return SimpleNamespace(occupancy=torch.from_numpy(occ), occupancy_origin=(0.0, 0.0), occupancy_resolution_m=RES)
+
+
+def room(n: int = 100) -> np.ndarray:
+    """A 5 x 5 m room seen free, walls around, one 1 m box of obstacle in the middle, unknown outside."""
+    occ = np.full((n + 20, n + 20), OCC_UNKNOWN, np.uint8)
+    occ[10:n + 10, 10:n + 10] = OCC_FREE
+    occ[10, 10:n + 10] = occ[n + 9, 10:n + 10] = occ[10:n + 10, 10] = occ[10:n + 10, n + 9] = OCC_OCCUPIED
+    c = (n + 20) // 2
+    occ[c - 10:c + 10, c - 10:c + 10] = OCC_OCCUPIED
+    return occ
+
+
+def test_the_planning_grid_blocks_unknown_space_and_keeps_the_robot_off_obstacles():
+    occ = room()
+    rng = np.random.default_rng(0)
+    speckle = rng.random(occ.shape) < 0.15  # unseen specks inside seen floor, as sparse depth leaves them
+    inside = np.zeros_like(speckle)
+    inside[20:50, 20:50] = True
+    occ[speckle & inside & (occ == OCC_FREE)] = OCC_UNKNOWN
+    grid = planning_grid(fake_map(occ))
+    clear = ROBOT_RADIUS_M + SAFETY_MARGIN_M
+    centre = 60 * RES
+    # the box is grown by the radius plus the margin; just beyond that the robot may stand
+    assert not grid.is_free(np.array([[centre + 0.5 + clear - 0.05, centre]]))[0]
+    assert grid.is_free(np.array([[centre + 0.5 + clear + 0.15, centre]]))[0]
+    # unknown space outside the room is blocked, however far from any obstacle it is
+    assert not grid.is_free(np.array([[0.2, 0.2]]))[0]
+    # the speckled corner is closed: the floor around the specks was seen
+    assert grid.is_free(np.array([[35 * RES, 35 * RES]]))[0] and (~grid.occupied[25:45, 25:45]).all()
+
+
+def test_nearest_free_moves_a_point_out_of_the_margin():
+    grid = planning_grid(fake_map(room()))
+    p = nearest_free(grid, np.array([3.0, 3.0]))  # the box's centre
+    assert p is not None and grid.is_free(p[None])[0] and 0.5 < np.hypot(*(p - 3.0)) < 1.1
+    assert nearest_free(grid, np.array([0.1, 0.1]), max_m=0.2) is None
+
+
+def test_the_planner_turns_towards_the_path_drives_along_it_and_stops_at_the_goal():
+    grid = planning_grid(fake_map(room()))
+    goal = np.array([4.5, 3.0])
+    planner = Planner(grid, goal)
+    # at (1.5, 3) behind the box: facing the goal straight would hit the box, the path goes round it
+    action, ok = planner.action(np.array([1.5, 3.0, math.pi]))
+    assert ok and action in (Action.TURN_LEFT, Action.TURN_RIGHT)
+    assert planner.path is not None and np.abs(planner.path[:, 1] - 3.0).max() > 0.8  # around the box
+    lg = planner.local_goal
+    heading = math.atan2(lg[1] - 3.0, lg[0] - 1.5)
+    assert planner.action(np.array([1.5, 3.0, heading]))[0] is Action.FORWARD
+    assert planner.action(np.array([4.3, 3.05, 0.0]))[0] is Action.STOP  # estimated within 0.30 m
+    # a goal in unknown space that no free cell is near: no path, stop
+    far = Planner(grid, np.array([20.0, 20.0]))
+    assert far.action(np.array([1.5, 3.0, 0.0])) == (Action.STOP, False)
+
+
+class OnlyTheProtocol:
+    """A robot exposing the Robot protocol and nothing else: the loop cannot read the simulator's truth."""
+
+    def __init__(self, sim: SimRobot) -> None:
+        self._sim = sim
+        self.observe, self.act, self.camera_mount = sim.observe, sim.act, sim.camera_mount
+
+    def __getattr__(self, name):
+        raise AssertionError(f"the navigator read {name!r} of the robot")
+
+
+def test_the_closed_loop_reaches_a_goal_in_the_lab_through_the_robot_protocol_only():
+    """Perfect wheels and dead reckoning from the true start: the loop (mount, odometry increments, planner,
+    actions) must bring the robot to the goal. The planning grid is the lab's own free space."""
+    world = make_world("lab")
+    (_, start), (_, goal) = viewpoints(world)[1], viewpoints(world)[2]
+    sim = SimRobot(world, start, 0, KinectConfig(width=160, height=120), odometry_noise=OdometryNoise.none())
+    occ = world.occupancy
+    grid = OccupancyGrid(occ.origin_xy, occ.resolution_m, occ.occupied).inflated(ROBOT_RADIUS_M + SAFETY_MARGIN_M)
+    mount = sim.camera_mount()
+    goal_robot = SimRobot(world, goal, 1, KinectConfig(width=160, height=120))
+    goal_cam = planar_pose(goal_robot.jackal.T_world_camera())
+    ep = navigate(OnlyTheProtocol(sim), OdometryOnly(), grid, goal_cam, 1.0, NavigationConfig(max_steps=200),
+                  prior=planar_pose(sim.jackal.T_world_camera()))
+    assert ep.outcome == "stopped" and sim.jackal.collisions == 0
+    assert np.hypot(sim.jackal.x - goal[0], sim.jackal.y - goal[1]) < 0.5
+    assert np.allclose(ep.goal_base[:2], goal[:2], atol=0.05)  # the camera's pose moved back to the base
+    assert len(ep.steps) > 10 and ep.steps[-1].action is Action.STOP and ep.paths
+    off = camera_offset(mount)
+    assert np.allclose(base_of(planar_pose(sim.jackal.T_world_camera()), off)[:2], [sim.jackal.x, sim.jackal.y], atol=0.03)
+
+
+def test_episode_scoring_names_the_cause_of_a_failure():
+    err = np.array([0.1] * 5 + [0.8] * 9 + [0.1] + [0.9] * 10)
+    assert lost_at(err) == 15 and lost_at(err[:14]) is None
+    base = {"success": False, "goal_error_m": 0.2, "collisions": 0, "lost_at_step": "", "outcome": "stopped"}
+    assert failure_cause({**base, "goal_error_m": 0.9, "collisions": 1}) == "goal mislocalized"
+    assert failure_cause({**base, "collisions": 1}) == "collision"
+    assert failure_cause({**base, "lost_at_step": 3, "outcome": "step_limit"}) == "lost"
+    assert failure_cause({**base, "outcome": "step_limit"}) == "step limit"
+    assert failure_cause(base) == "stopped off the goal"
+    assert failure_cause({**base, "success": True}) == ""
+    assert episode_pairs("all", 5)[:2] == [(0, 1), (0, 2)] and len(episode_pairs("all", 5)) == 20
+    assert len(episode_pairs("all", 4)) == 12 and episode_pairs("1-2,2-0", 4) == [(1, 2), (2, 0)]
+    with pytest.raises(UserInputError):
+        episode_pairs("1-1", 4)
+
+
+@pytest.fixture(scope="module")
+def lab_survey(tmp_path_factory) -> Path:
+    p = tmp_path_factory.mktemp("nav") / "lab_survey.mcap"
+    record_simulation(SimConfig("lab", "survey", 25.0, 0, 160, 120), p)
+    return p
+
+
+NAV_KEYS = {"method", "world", "episodes", "success_rate", "success_rate_1m", "spl", "collisions", "loc_ms_median",
+            "steps_median"}
+
+
+@pytest.mark.slow
+def test_navigate_runs_an_episode_records_it_and_the_table_reads_it(lab_survey, cli, tmp_path):
+    run = tmp_path / "run"
+    code, out, err = cli("navigate", "--world", "lab", "--method", "odometry", "--pairs", "1-2", "--survey", lab_survey,
+                         "--max-steps", "12", "--out", run, "--json")
+    assert code == 0, err
+    m = json.loads(out)
+    assert NAV_KEYS <= set(m) and m["episodes"] == 1 and m["method"] == "odometry" and m["world"] == "lab"
+    assert json.loads((run / "metrics.json").read_text()) == m
+    rows = list(csv.DictReader(open(run / "episodes.csv")))
+    assert len(rows) == 1 and rows[0]["start"] == "bookshelf" and rows[0]["goal"] == "poster_teddy"
+    assert (rows[0]["success"] == "True") == (rows[0]["cause"] == "")
+    assert 0 < int(rows[0]["steps"]) <= 12 and m["loc_ms_median"] > 0
+    assert (run / "episodes" / "00.png").stat().st_size > 0 and (run / "navigate.rrd").stat().st_size > 0
+    # the episode is a session of its own: `rnrnav localize` replays it against the run's map, with its /odom
+    code, out, err = cli("localize", run / "episodes" / "00.mcap", "--map", run / "maps" / "rnrmappp.rnrmap",
+                         "--method", "odometry", "--out", tmp_path / "replay", "--json")
+    assert code == 0, err
+    r = json.loads(out)
+    assert r["odometry"] == "/odom" and r["frames"] == int(rows[0]["steps"]) + 1
+    code, out, err = cli("navigate-table", run, "--out", tmp_path / "t3.md")
+    assert code == 0, err
+    text = (tmp_path / "t3.md").read_text()
+    assert "| Odometry alone (baseline) |" in text and "## Failed episodes" in text
+    code, _, err = cli("navigate", "--world", "lab", "--pairs", "1-2", "--survey", lab_survey, "--out", run)
+    assert code == 2 and "--force" in err  # a finished run is not overwritten silently
+
+
+def test_navigate_refuses_bad_input_in_one_line(lab_survey, cli, tmp_path):
+    cases = [
+        (["--world", "atlantis"], "unknown world"),
+        (["--world", "lab", "--pairs", "0-9"], "landmarks are 0..4"),
+        (["--world", "corridor", "--survey", str(lab_survey)], "not 'corridor'"),
+        (["--world", "lab", "--survey", str(tmp_path / "missing.mcap")], "missing.mcap"),
+    ]
+    for args, needle in cases:
+        code, _, err = cli("navigate", *args, "--out", tmp_path / "r")
+        assert code == 2, (args, err)
+        assert needle in err and "Traceback" not in err and len(err.strip().splitlines()) == 1, err
+    code, _, err = cli("navigate-table", tmp_path, "--out", tmp_path / "t.md")
+    assert code == 2 and "metrics.json" in err
+
+
+def test_the_table_weights_the_total_by_episodes_and_lists_each_failure(tmp_path, cli):
+    for world, n, sr in (("lab", 20, 0.5), ("corridor", 12, 0.25)):
+        run = tmp_path / world
+        (run).mkdir()
+        (run / "metrics.json").write_text(json.dumps({
+            "method": "rnrnav", "world": world, "episodes": n, "success_rate": sr, "success_rate_1m": sr,
+            "spl": 0.1, "collisions": 1, "loc_ms_median": 50.0, "steps_median": 40.0}))
+        with open(run / "episodes.csv", "w") as f:
+            f.write("episode,start,goal,success,final_error_m,goal_error_m,steps,cause\n"
+                    "0,a,b,True,0.2,0.1,30,\n1,b,a,False,2.0,1.5,500,goal mislocalized\n")
+    code, _, err = cli("navigate-table", tmp_path / "lab", tmp_path / "corridor", "--out", tmp_path / "t.md")
+    assert code == 0, err
+    text = (tmp_path / "t.md").read_text()
+    assert "| RNR-Nav | 50.0 | 25.0 | 40.6 |" in text  # (10 + 3) / 32
+    assert text.count("| 1 | b -> a | goal mislocalized |") == 2

@@ -1,0 +1,57 @@
+"""What each navigation method localizes the goal image and the robot with (Table III's rows + baseline)."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from workbench.localization.localizer import CorrelationLocalizer
+from workbench.localization.methods import (CorrelationArgmax, CorrelationFilter, Observation, OdometryOnly,
+                                            RenderOptimization, StepResult, free_area_m2)
+from workbench.localization.particle_filter import particle_count
+from workbench.rnrmap.mapfile import RNRMap
+from workbench.rnrmap.model import RNRMapModel
+
+
+# The refinement renders every iteration (10 per step): on frames shrunk to half size it renders a quarter of
+# the rays (about 1,100 rays, still 5x the 200 pixels of its colour loss), so an episode of hundreds of steps
+# finishes on 2 cores.
+OPTIM_SCALE = 0.5
+
+
+class GoalLocator:
+    """The goal image on the map: the best cell and heading of the correlation heatmap, and how well it
+    matched (the raw best logit; a goal below a threshold is not localized)."""
+
+    def __init__(self, loc: CorrelationLocalizer) -> None:
+        self.loc = loc
+
+    def locate(self, obs: Observation) -> tuple[np.ndarray, float]:
+        H = self.loc.global_heatmap(self.loc.encode(obs.rgb, obs.depth, obs.K, obs.T))
+        return H.best(), H.raw_score()
+
+
+class LocalizedOptimization:
+    """RNR-Map with optimisation: the first image localized by RNR-Map's localizer (argmax), then the
+    render-and-optimise refinement from the odometry prior at every step."""
+
+    def __init__(self, loc: CorrelationLocalizer, optim: RenderOptimization) -> None:
+        self.argmax, self.optim = CorrelationArgmax(loc), optim
+
+    def start(self, obs: Observation, prior: np.ndarray | None) -> StepResult:
+        first = self.argmax.start(obs, None).estimate if prior is None else prior
+        return self.optim.start(obs, first)
+
+    def step(self, obs: Observation, d: np.ndarray) -> StepResult:
+        return self.optim.step(obs, d)
+
+
+def make_tracker(method: str, loc: CorrelationLocalizer, encoder: RNRMapModel, rnrmap: RNRMap,
+                 rng: np.random.Generator):
+    """A fresh tracker for one episode."""
+    if method == "rnrnav":
+        return CorrelationFilter(loc, particle_count(free_area_m2(rnrmap)), rng)
+    if method == "rnrmap-optim":
+        return LocalizedOptimization(loc, RenderOptimization(encoder, rnrmap, rng, scale=OPTIM_SCALE))
+    if method == "odometry":
+        return OdometryOnly()
+    raise ValueError(f"unknown navigation method {method!r}")

@@ -1,0 +1,140 @@
+"""The closed loop: observe, localize, plan, act, on any `Robot` (the simulated Jackal here, a live ROS 2
+Jackal later). It sees only what a robot gives it (camera frames, wheel odometry, the camera mount) and
+never a ground-truth pose: the goal comes from localizing the goal image on the map, the current pose
+from the localization method fed with odometry increments.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+from typing import Any, Callable, Protocol
+
+import numpy as np
+import torch
+
+from recorders.grid_planning import OccupancyGrid
+from recorders.messages import OdometrySample
+from recorders.sim.jackal import Action
+from recorders.sim.robot import Observation as RobotObservation
+from recorders.sim.robot import Robot
+from workbench.localization.methods import Observation, StepResult
+from workbench.localization.pose2d import between, compose, planar_pose
+from workbench.navigation.planner import Planner, PlannerConfig
+from workbench.rnrmap.camera import standardize
+
+MAX_STEPS = 500  # as NRNS: give up after this many actions
+
+
+class Tracker(Protocol):
+    """A localization method of workbench/localization/methods.py."""
+
+    def start(self, obs: Observation, prior: np.ndarray | None) -> StepResult: ...
+
+    def step(self, obs: Observation, d: np.ndarray) -> StepResult: ...
+
+
+def camera_offset(T_base_camera: np.ndarray) -> np.ndarray:
+    """The mount as a planar pose: where the camera's floor point and heading lie in the base frame."""
+    return planar_pose(T_base_camera)
+
+
+def base_of(camera_pose: np.ndarray, offset: np.ndarray) -> np.ndarray:
+    """The base's planar pose from the camera's (the localizer estimates the camera)."""
+    return compose(camera_pose, between(offset, np.zeros(3)))
+
+
+def to_observation(obs: RobotObservation, T_base_camera: np.ndarray) -> Observation:
+    """A robot frame as the localizers take it: standardised, with the mount as its height and tilt (the
+    floor is z = 0 in the map's world and the base stands on it; x, y and heading are what is estimated)."""
+    rgb, depth, K = standardize(obs.rgb, obs.depth_mm.astype(np.float32) / 1000.0, obs.K)
+    return Observation(torch.from_numpy(np.ascontiguousarray(rgb.transpose(2, 0, 1)))[None].float() / 255.0,
+                       torch.from_numpy(depth)[None], torch.from_numpy(K).float()[None], T_base_camera)
+
+
+@dataclass
+class Step:
+    """One action of an episode and what the loop believed when it chose it."""
+
+    index: int
+    action: Action
+    estimate: np.ndarray  # camera (x, y, yaw) in the map's world, before the action
+    base: np.ndarray  # base (x, y, yaw) from that estimate
+    local_goal: np.ndarray | None
+    replanned: bool
+    loc_ms: float  # the localization of the frame that led to this action
+    path: np.ndarray | None = None  # the new global path, when this step replanned
+    odometry: OdometrySample | None = None  # what the wheels reported after it
+    observation: RobotObservation | None = None  # the frame seen after it
+    info: dict[str, Any] = field(default_factory=dict)
+
+
+@dataclass
+class Episode:
+    goal_camera: np.ndarray
+    goal_base: np.ndarray
+    goal_score: float
+    steps: list[Step]
+    outcome: str  # "stopped" (by itself), "no_path", "step_limit", "interrupted" (on_step said stop)
+    paths: list[np.ndarray]
+    first: StepResult | None = None
+
+
+@dataclass(frozen=True)
+class NavigationConfig:
+    planner: PlannerConfig = PlannerConfig()
+    max_steps: int = MAX_STEPS
+
+
+def navigate(robot: Robot, tracker: Tracker, grid: OccupancyGrid, goal_camera: np.ndarray, goal_score: float,
+             config: NavigationConfig = NavigationConfig(), prior: np.ndarray | None = None,
+             on_step: Callable[[Step, StepResult], bool] | None = None) -> Episode:
+    """Drive to the goal (the goal image's camera pose as localized on the map). `prior` is a start pose for
+    methods that need one (odometry alone); `on_step` sees every step and may end the episode (False)."""
+    mount = robot.camera_mount()
+    offset = camera_offset(mount)
+    goal_base = base_of(np.asarray(goal_camera, float), offset)
+    planner = Planner(grid, goal_base[:2], config.planner)
+    odom_cam = planar_pose(robot.act(Action.STOP).T_odom_base @ mount)  # STOP does not move: the odometry now
+    obs = robot.observe()
+    t0 = time.perf_counter()
+    res = tracker.start(to_observation(obs, mount), prior)
+    loc_ms = 1000 * (time.perf_counter() - t0)
+    first = res
+    steps: list[Step] = []
+    paths: list[np.ndarray] = []
+    predicted = None
+    outcome = "step_limit"
+    for k in range(config.max_steps):
+        est = np.asarray(res.estimate, float)
+        base = base_of(est, offset)
+        jumped = predicted is not None and float(np.hypot(*(est[:2] - predicted[:2]))) > config.planner.replan_jump_m
+        before = planner.replans
+        action, reachable = planner.action(base, jumped)
+        replanned = planner.replans > before
+        if replanned and planner.path is not None:
+            paths.append(planner.path.copy())
+        step = Step(k, action, est, base, None if planner.local_goal is None else planner.local_goal.copy(),
+                    replanned, loc_ms, paths[-1] if replanned and planner.path is not None else None, info=dict(res.info))
+        if action is Action.STOP:
+            steps.append(step)
+            outcome = "stopped" if reachable else "no_path"
+            if on_step is not None:
+                on_step(step, res)
+            break
+        odom = robot.act(action)
+        cam_odom = planar_pose(odom.T_odom_base @ mount)
+        d = between(odom_cam, cam_odom)
+        odom_cam = cam_odom
+        obs = robot.observe()
+        step.odometry, step.observation = odom, obs
+        steps.append(step)
+        predicted = compose(est, d)
+        t0 = time.perf_counter()
+        res = tracker.step(to_observation(obs, mount), d)
+        loc_ms = 1000 * (time.perf_counter() - t0)
+        if on_step is not None and on_step(step, res) is False:
+            outcome = "interrupted"
+            break
+    return Episode(np.asarray(goal_camera, float), goal_base, float(goal_score), steps, outcome, paths, first)
+
