@@ -24,6 +24,7 @@ import cv2
 import numpy as np
 import torch
 
+from recorders.alignment import umeyama
 from recorders.errors import UserInputError, require_file
 from recorders.grid_planning import plan_path
 from recorders.messages import CameraSample, ColorSample, DepthSample, PoseSample, StaticTransformSample
@@ -146,6 +147,26 @@ def ensure_map(config: NavigateConfig, survey: Path, out: Path, variant: str) ->
     return RNRMap.load(path)
 
 
+def truth_to_map(survey: Path, rnrmap: RNRMap, pose_source: str) -> np.ndarray:
+    """The 4 x 4 taking the simulator's world to the map's: the map's gravity alignment for a map built from
+    ground truth; for recovered poses, the rigid fit (Umeyama, no scale) of the survey's true camera
+    positions onto its recovered ones as the map saw them (the referee only; the navigator never uses it)."""
+    gravity = GravityAlignment.from_dict(rnrmap.info["gravity"])
+    if pose_source == "ground_truth":
+        return gravity.T
+    with SessionReader(survey) as reader:
+        truth, est = reader.trajectory("ground_truth"), reader.trajectory(pose_source)
+    common, i, j = np.intersect1d(truth.stamps_ns, est.stamps_ns, return_indices=True)
+    if len(common) < 3:
+        raise UserInputError(survey, f"has too few frames with both ground truth and {pose_source!r} poses to score "
+                             "episodes on a map built from them")
+    dst = np.array([gravity.apply(T)[:3, 3] for T in est.poses[j]])
+    R, t, _ = umeyama(truth.poses[i][:, :3, 3], dst)
+    out = np.eye(4)
+    out[:3, :3], out[:3, 3] = R, t
+    return out
+
+
 def shortest_length(world: World, start_xy, goal_xy) -> float:
     path = plan_path(world.free_space(JackalConfig().radius_m), start_xy, goal_xy)
     return path_length(path) if path is not None else math.nan
@@ -239,7 +260,7 @@ def _navigate_world(config: NavigateConfig) -> dict[str, Any]:
     loc = CorrelationLocalizer(encoder, net, rnrmap)
     locator = GoalLocator(loc)
     grid = planning_grid(rnrmap)
-    to_map = GravityAlignment.from_dict(rnrmap.info["gravity"])  # ground-truth poses -> the map's world
+    to_map = truth_to_map(survey, rnrmap, config.pose_source)  # the simulator's world -> the map's
     kinect = KinectConfig(width=NAV_RESOLUTION[0], height=NAV_RESOLUTION[1])
     nav = NavigationConfig(max_steps=config.max_steps)
     rec = None
@@ -259,13 +280,13 @@ def _navigate_world(config: NavigateConfig) -> dict[str, Any]:
         goal_obs = goal_robot.observe()
         cv2.imwrite(str(out / "episodes" / f"{k:02d}_goal.png"), cv2.cvtColor(goal_obs.rgb, cv2.COLOR_RGB2BGR))
         goal_cam_est, score = locator.locate(to_observation(goal_obs, mount))
-        goal_true_cam = planar_pose(to_map.apply(goal_robot.jackal.T_world_camera()))
+        goal_true_cam = planar_pose((to_map @ goal_robot.jackal.T_world_camera()))
         goal_true = base_of(goal_true_cam, offset)
         localized_goal_error = float(np.hypot(*(base_of(goal_cam_est, offset)[:2] - goal_true[:2])))
         if config.oracle_goal:
             goal_cam_est = goal_true_cam
         sim = SimRobot(world, start, ep_seed, kinect)
-        start_true_cam = planar_pose(to_map.apply(sim.jackal.T_world_camera()))
+        start_true_cam = planar_pose((to_map @ sim.jackal.T_world_camera()))
         info = SessionInfo(source_kind="sim", robot="jackal_sim", camera_model="kinect_v1_sim",
                            source=f"sim world={config.world} navigate method={config.method} episode={k} "
                                   f"start={start_name} goal={goal_name} seed={ep_seed} {kinect.width}x{kinect.height}",
@@ -278,7 +299,7 @@ def _navigate_world(config: NavigateConfig) -> dict[str, Any]:
                     goal_est=base_of(goal_cam_est, offset)) -> bool:
             nonlocal global_index
             est_base.append(step.base)
-            tb = base_of(planar_pose(to_map.apply(sim.jackal.T_world_camera())), offset)  # after the action
+            tb = base_of(planar_pose((to_map @ sim.jackal.T_world_camera())), offset)  # after the action
             truth_base.append(tb)
             if rec is not None:
                 rerun_bridge.log_navigation_step(rec, k, sim.stamp_ns, global_index, step.base, tb, goal_true, goal_est,
