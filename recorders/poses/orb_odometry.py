@@ -13,6 +13,7 @@ import cv2
 import numpy as np
 
 from recorders import geometry
+from recorders.poses.fusion import VisualConstraints
 from recorders.pinhole import unproject
 from recorders.poses import pose_graph
 
@@ -56,6 +57,7 @@ class TrackResult:
     keyframes: list[int]
     loops: list[tuple[int, int]]  # (earlier keyframe frame index, current keyframe frame index)
     relocalised: list[int]
+    visual: VisualConstraints | None = None  # the raw measurements, for a factor graph with other sensors
 
 
 class OrbOdometry:
@@ -283,4 +285,15 @@ class OrbOdometry:
             kf_poses = pose_graph.optimize(kf_poses, self.edges)
         poses = {f: kf_poses[slot] @ rel for f, (slot, rel) in self.rel_to_kf.items()}
         return TrackResult(dict(sorted(poses.items())), sorted(self.lost), [kf.index for kf in self.keyframes],
-                           self.loops, self.relocalised)
+                           self.loops, self.relocalised, self.constraints())
+
+    def constraints(self) -> VisualConstraints:
+        """The keyframe chain, loop closures and every tracked frame relative to its keyframe, by frame index."""
+        kf_index = [kf.index for kf in self.keyframes]
+        out = VisualConstraints(tracked=set(self.rel_to_kf))
+        for a, b, Z, w in self.edges:
+            (out.chain if b == a + 1 and w == 1.0 else out.loops).append((kf_index[a], kf_index[b], Z))
+        for f, (slot, rel) in self.rel_to_kf.items():
+            if kf_index[slot] != f:
+                out.members.append((kf_index[slot], f, rel))
+        return out

@@ -44,6 +44,7 @@ class PoseRecoveryConfig:
     method: str = "orb"
     tum_out: Path | None = None  # default: OUT with .tum
     use_odometry: bool = True
+    fuse: bool = True  # wheel odometry and vision in one factor graph (every frame posed) when odometry is used
     orb: OrbConfig = field(default_factory=OrbConfig)
     overwrite: bool = False
     rrd: Path | None = None  # log the recovered trajectory, its keyframes and the ground truth
@@ -66,10 +67,13 @@ class PoseRecoveryResult:
     odometry_prior: str = "none"  # none (no odometry), disabled (--no-odometry), used, dropped
     prior_check: PriorCheck | None = None
     warnings: list[str] = field(default_factory=list)
+    posed: int | None = None  # frames with a pose (tracked + odometry only); None: = tracked
 
     def to_dict(self) -> dict[str, Any]:
         return {"out": str(self.out), "tum": str(self.tum), "method": self.method, "frames": self.frames,
                 "tracked": self.tracked, "tracked_fraction": self.tracked / max(1, self.frames),
+                "posed": self.posed if self.posed is not None else self.tracked,
+                "posed_fraction": (self.posed if self.posed is not None else self.tracked) / max(1, self.frames),
                 "lost_frames": self.lost, "keyframes": self.keyframes, "loop_closures": self.loops,
                 "relocalisations": self.relocalised, "fps": round(self.fps, 2), "odometry_prior": self.odometry_prior,
                 "prior_check": self.prior_check.to_dict() if self.prior_check else None,
@@ -87,8 +91,10 @@ def write_tum(path: Path, stamps_ns: list[int], poses: list[np.ndarray]) -> Path
 
 
 def run_orb(reader: SessionReader, config: PoseRecoveryConfig,
-            use_odometry: bool) -> tuple[list[int], dict[int, np.ndarray], Any, float, int]:
-    """Track every RGB-D frame; returns (frame stamps, poses by frame index, track result, seconds, frames)."""
+            use_odometry: bool, odom_camera: dict[int, np.ndarray] | None = None
+            ) -> tuple[list[int], dict[int, np.ndarray], Any, float, int]:
+    """Track every RGB-D frame; returns (frame stamps, poses by frame index, track result, seconds, frames).
+    `odom_camera`, when given, is filled with each frame's camera pose by the wheels alone (odom frame)."""
     T_base_camera = reader.static_transform()
     odom_ok = use_odometry and reader.odometry() is not None
     assoc_cfg = FrameConfig(pose_source="none")
@@ -109,6 +115,8 @@ def run_orb(reader: SessionReader, config: PoseRecoveryConfig,
         if odom_ok and f.T_odom_base is not None and last_odom is not None and T_base_camera is not None:
             step = geometry.invert(T_base_camera) @ geometry.invert(last_odom) @ f.T_odom_base @ T_base_camera
             tracker.set_motion_prior(step)  # the odometry increment, in the camera frame
+        if odom_camera is not None and f.T_odom_base is not None and T_base_camera is not None:
+            odom_camera[f.index] = f.T_odom_base @ T_base_camera
         gray = cv2.cvtColor(f.color, cv2.COLOR_RGB2GRAY)
         tracker.track(f.index, gray, f.depth_m, f.K)
         spent += time.perf_counter() - t0
@@ -154,8 +162,11 @@ def recover_poses(config: PoseRecoveryConfig) -> PoseRecoveryResult:
     tum = Path(config.tum_out) if config.tum_out else out.with_suffix(".tum")
     with SessionReader(config.session) as reader:
         odometry = reader.odometry() if config.use_odometry else None
+        if odometry is not None:
+            check_odometry_input(reader, odometry, config.session)
         prior = "used" if odometry is not None else ("disabled" if not config.use_odometry else "none")
-        stamps, poses, track, spent, n = run_orb(reader, config, prior == "used")
+        odom_camera: dict[int, np.ndarray] = {}
+        stamps, poses, track, spent, n = run_orb(reader, config, prior == "used", odom_camera)
         check, warnings = None, []
         if prior == "used" and poses:
             order = sorted(poses)
@@ -169,6 +180,16 @@ def recover_poses(config: PoseRecoveryConfig) -> PoseRecoveryResult:
                 stamps, poses, track, spent2, n = run_orb(reader, config, False)
                 spent += spent2
         extra: dict[str, Any] = {}
+        quality: dict[int, str] = {i: "tracked" for i in poses}
+        if prior == "used" and config.fuse and len(odom_camera) >= 2:
+            from recorders.poses.fusion import fuse
+
+            T_base_camera = reader.static_transform()
+            fused = fuse(odom_camera, track.visual, T_base_camera)  # the camera on the robot at the origin
+            poses, quality = fused.poses, fused.quality
+            extra["fusion"] = {"solver": "gtsam levenberg-marquardt", "solve_s": round(fused.solve_s, 3),
+                               "factors": fused.factors, "error_before": round(fused.error_before, 1),
+                               "error_after": round(fused.error_after, 1)}
         if config.method == "colmap":
             from recorders.poses.colmap_refine import refine_with_colmap
 
@@ -177,13 +198,32 @@ def recover_poses(config: PoseRecoveryConfig) -> PoseRecoveryResult:
     if config.rrd is not None:
         _log(config.rrd, config.method, stamps, poses, track.keyframes, reference)
     samples = [PoseSample(stamps[i], config.method, T) for i, T in poses.items()]
-    stats = {"method": config.method, "tracked": str(len(poses)), "frames": str(n), "lost": str(len(track.lost)),
-             "loops": str(len(track.loops)), "odometry_prior": prior}
+    tracked = sum(1 for q in quality.values() if q == "tracked")
+    stats = {"method": config.method, "tracked": str(tracked), "posed": str(len(poses)), "frames": str(n),
+             "odometry_only": str(len(poses) - tracked), "lost": str(len(track.lost)),
+             "loops": str(len(track.loops)), "odometry_prior": prior,
+             # one letter per posed frame in time order: t tracked (vision and wheels), o odometry only
+             "quality": "".join("t" if quality.get(i) == "tracked" else "o" for i in sorted(poses))}
     copy_with_poses(config.session, out, samples, {f"rnrnav.poses.{config.method}": stats}, config.overwrite)
     write_tum(tum, [s.stamp_ns for s in samples], [s.T_world_camera for s in samples])
     lost = sorted(set(range(n)) - set(poses))
-    if n and len(poses) < TRACKED_WARN_SHARE * n:
-        warnings.append(f"only {len(poses)} of {n} frames were tracked: too few ORB corners or too little depth "
-                        f"(a 160x120 image has few corners; record at 320x240 or more)")
-    return PoseRecoveryResult(out, tum, config.method, n, len(poses), lost, len(track.keyframes), len(track.loops),
-                              len(track.relocalised), n / spent if spent > 0 else 0.0, extra, prior, check, warnings)
+    if n and tracked < TRACKED_WARN_SHARE * n:
+        warnings.append(f"only {tracked} of {n} frames were tracked by vision"
+                        + (f" (the wheels pose {len(poses) - tracked} more)" if len(poses) > tracked else "")
+                        + ": too few ORB corners or too little depth (a 160x120 image has few corners; record at "
+                        "320x240 or more)")
+    return PoseRecoveryResult(out, tum, config.method, n, tracked, lost, len(track.keyframes), len(track.loops),
+                              len(track.relocalised), n / spent if spent > 0 else 0.0, extra, prior, check, warnings,
+                              posed=len(poses))
+
+
+def check_odometry_input(reader: SessionReader, odometry: Trajectory, session: Path) -> None:
+    """/odom is only usable with the camera mount and over the frames' time span (else --no-odometry)."""
+    if reader.static_transform() is None:
+        raise UserInputError(session, "has /odom but no camera mount in /tf_static: add it (`rnrnav merge --mount`) "
+                             "or pass --no-odometry")
+    frames = reader.stamps(topics.COLOR)
+    if len(frames) and (odometry.stamps_ns[-1] < frames[0] or odometry.stamps_ns[0] > frames[-1]):
+        raise UserInputError(session, f"its /odom ({odometry.stamps_ns[0] * 1e-9:.1f}-{odometry.stamps_ns[-1] * 1e-9:.1f} s) "
+                             f"does not overlap its frames ({frames[0] * 1e-9:.1f}-{frames[-1] * 1e-9:.1f} s): a clock "
+                             "offset? (`rnrnav merge --offset`) or pass --no-odometry")

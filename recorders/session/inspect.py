@@ -56,7 +56,9 @@ class InspectReport:
             lines.append(f"sync {name}: {v['matched']} matched, median |dt| {v['median_dt_ms']:.2f} ms, "
                          f"max {v['max_dt_ms']:.2f} ms")
         for name, v in d["pose_sources"].items():
-            lines.append(f"pose source {name}: {v['count']} poses, covers {v['color_frames_covered']} colour frames")
+            q = v.get("quality")
+            lines.append(f"pose source {name}: {v['count']} poses, covers {v['color_frames_covered']} colour frames"
+                         + (f" ({q['tracked']} tracked by vision, {q['odometry_only']} by the wheels alone)" if q else ""))
         rec = d.get("recording")
         if rec:
             missed = (f", {rec['driver_missed_frames']} missed by the device driver"
@@ -112,7 +114,8 @@ def inspect_session(config: InspectConfig) -> InspectReport:
     tol = int(round(config.tolerance_s * 1e9))
     with SessionReader(config.path, require_session=False) as reader:
         stamps = {t: reader.stamps(t) for t in reader.topic_types}
-        recording = reader.metadata().get(topics.RECORDING_METADATA_NAME)
+        metadata = reader.metadata()
+        recording = metadata.get(topics.RECORDING_METADATA_NAME)
         recovered = reader.metadata().get(RECOVERED_METADATA_NAME)
         info = reader.info
         pose_sources = reader.pose_sources()
@@ -146,6 +149,9 @@ def inspect_session(config: InspectConfig) -> InspectReport:
         data["pose_sources"][source] = {"count": int(len(s)),
                                         "color_frames_covered": _nearest_dt_ms(c, s, tol)["matched"] if len(c) else 0,
                                         "rgbd_frames_covered": _nearest_dt_ms(rgbd, s, tol)["matched"] if len(rgbd) else 0}
+        quality = (metadata.get(f"rnrnav.poses.{source}") or {}).get("quality")
+        if quality:  # written by `rnrnav poses`: one letter per posed frame
+            data["pose_sources"][source]["quality"] = {"tracked": quality.count("t"), "odometry_only": quality.count("o")}
     gt = data["pose_sources"].get(topics.GROUND_TRUTH_SOURCE, {})
     if len(c) or len(d):
         data["frames"] = {"color": int(len(c)), "depth": int(len(d)), "rgbd": len(pairs),

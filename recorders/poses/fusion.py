@@ -1,0 +1,180 @@
+"""Wheel odometry and vision in one factor graph (GTSAM), so that every frame of a robot's session is posed.
+
+Nodes: every RGB-D frame's camera pose. Factors:
+- odometry between consecutive frames: the base's motion from /odom moved to the camera through the mount,
+  sigma growing with the motion (ODOM_SIGMA_*); frames where vision fails keep a pose from the wheels;
+- vision: the ORB tracker's keyframe chain, every tracked frame to its keyframe, and its loop closures
+  (Huber on the chain, Cauchy on loops, so one wrong match cannot drag the graph);
+- the floor: a robot's camera keeps its height and its tilt (pitch, roll) while it drives; a prior on those
+  three per frame (yaw and position free), re-centred once on the first solution;
+- the gauge: frame 0 at the camera on the robot at the odometry origin (z up, floor at z = 0).
+GTSAM (Levenberg-Marquardt on the sparse graph) replaces the dense hand-written Gauss-Newton: thousands of
+frames solve in seconds.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from recorders import geometry
+
+# Wheel odometry between two frames: sigma = base + share of the motion (documented defaults; the simulated
+# Jackal's drift is about 1 % of the distance plus a per-robot 0.5 % scale error).
+ODOM_SIGMA_T_M = 0.002
+ODOM_SIGMA_T_SHARE = 0.05
+ODOM_SIGMA_R_RAD = math.radians(0.1)
+ODOM_SIGMA_R_SHARE = 0.05
+ODOM_SIGMA_R_PER_M = math.radians(2.0)  # heading drift per metre driven
+# Vision and loop sigmas: the ORB tracker's keyframe steps are off by a median 4 mm / 0.1 deg on the simulated
+# surveys, 2 cm / 0.7 deg at p90 and up to 1.2 m on a look-alike (which the gate below removes).
+VISION_SIGMA_T_M = 0.01  # a tracked frame to its keyframe
+VISION_SIGMA_R_RAD = math.radians(0.5)
+CHAIN_SIGMA_T_M = 0.01  # keyframe to keyframe
+CHAIN_SIGMA_R_RAD = math.radians(0.5)
+LOOP_SIGMA_T_M = 0.10
+LOOP_SIGMA_R_RAD = math.radians(3.0)
+FLOOR_SIGMA_HEIGHT_M = 0.02  # body jitter on the Jackal is a few mm; the sigma also covers the mount's error
+FLOOR_SIGMA_TILT_RAD = math.radians(1.5)
+FREE = 1e3  # sigma of an unconstrained component
+# A visual measurement the wheels contradict is a wrong match (a look-alike place, repeated tiles): it is left
+# out. Tolerances grow with the path the wheels drove between the two frames (their drift) and are planar:
+# the body's roll and pitch are real motion the camera sees and the wheels do not.
+GATE_T_M, GATE_T_SHARE = 0.025, 0.05
+GATE_YAW_RAD, GATE_YAW_PER_M = math.radians(1.5), math.radians(1.0)
+# a loop closure exists to correct the drift of a long way round: its gate is the wheels' worst drift
+LOOP_GATE_T_M, LOOP_GATE_T_SHARE = 0.10, 0.03
+LOOP_GATE_YAW_RAD, LOOP_GATE_YAW_PER_M = math.radians(3.0), math.radians(0.5)
+
+
+@dataclass
+class VisualConstraints:
+    """What the tracker measured, as relative poses between frame indices."""
+
+    chain: list[tuple[int, int, np.ndarray]] = field(default_factory=list)  # keyframe -> next keyframe
+    members: list[tuple[int, int, np.ndarray]] = field(default_factory=list)  # keyframe -> tracked frame
+    loops: list[tuple[int, int, np.ndarray]] = field(default_factory=list)
+    tracked: set[int] = field(default_factory=set)
+
+
+def _yaw_of(R: np.ndarray) -> float:
+    """Heading change about the world's vertical of a camera-frame rotation (camera y points down)."""
+    v = R @ np.array([0.0, 0.0, 1.0])  # where the optical axis went
+    return math.atan2(v[0], v[2])
+
+
+def agrees_with_wheels(Z: np.ndarray, O: np.ndarray, path_m: float, loop: bool = False) -> bool:
+    """Does the visual relative pose Z agree with the wheels' O, within their drift over path_m?"""
+    D = geometry.invert(O) @ Z
+    dt = float(np.hypot(D[0, 3], D[2, 3]))  # on the floor: camera x and z
+    if loop:
+        return (dt <= LOOP_GATE_T_M + LOOP_GATE_T_SHARE * path_m
+                and abs(_yaw_of(D[:3, :3])) <= LOOP_GATE_YAW_RAD + LOOP_GATE_YAW_PER_M * path_m)
+    return dt <= GATE_T_M + GATE_T_SHARE * path_m and abs(_yaw_of(D[:3, :3])) <= GATE_YAW_RAD + GATE_YAW_PER_M * path_m
+
+
+@dataclass
+class FusionResult:
+    poses: dict[int, np.ndarray]  # every frame with odometry
+    quality: dict[int, str]  # "tracked" (vision and wheels) or "odometry" (wheels only)
+    solve_s: float
+    factors: int
+    error_before: float
+    error_after: float
+    rejected: int = 0  # visual measurements the wheels contradicted
+
+
+def _pose3(T: np.ndarray):
+    import gtsam
+
+    return gtsam.Pose3(np.asarray(T, dtype=np.float64))
+
+
+def _sigmas(rot: float, trans: float):
+    import gtsam
+
+    return gtsam.noiseModel.Diagonal.Sigmas(np.array([rot] * 3 + [trans] * 3))
+
+
+def odometry_noise(Z: np.ndarray):
+    d = float(np.linalg.norm(Z[:3, 3]))
+    turn = float(np.arccos(np.clip((np.trace(Z[:3, :3]) - 1) / 2, -1, 1)))
+    return _sigmas(ODOM_SIGMA_R_RAD + ODOM_SIGMA_R_SHARE * turn + ODOM_SIGMA_R_PER_M * d,
+                   ODOM_SIGMA_T_M + ODOM_SIGMA_T_SHARE * d)
+
+
+def floor_prior(T_current: np.ndarray, T_mount_world: np.ndarray) -> np.ndarray:
+    """The pose the floor says the camera has: the current position and heading on the floor, the mount's
+    height and tilt (T_mount_world: the camera on the robot standing at the origin)."""
+    z = T_current[:3, 2]
+    yaw = math.atan2(z[1], z[0])
+    c, s = math.cos(yaw), math.sin(yaw)
+    z0 = T_mount_world[:3, 2]
+    yaw0 = math.atan2(z0[1], z0[0])
+    c0, s0 = math.cos(-yaw0), math.sin(-yaw0)
+    Rz = np.array([[c, -s, 0], [s, c, 0], [0, 0, 1.0]]) @ np.array([[c0, -s0, 0], [s0, c0, 0], [0, 0, 1.0]])
+    T = np.eye(4)
+    T[:3, :3] = Rz @ T_mount_world[:3, :3]
+    T[:2, 3] = T_current[:2, 3]
+    T[2, 3] = T_mount_world[2, 3]
+    return T
+
+
+def fuse(odometry_camera: dict[int, np.ndarray], vision: VisualConstraints, T_mount_world: np.ndarray,
+         floor: bool = True) -> FusionResult:
+    """odometry_camera: frame -> camera pose by the wheels alone (odom frame = world); returns every frame's
+    pose after fusing. Frame indices must be consecutive integers where odometry exists."""
+    import gtsam
+
+    frames = sorted(odometry_camera)
+    X = gtsam.symbol_shorthand.X
+    graph = gtsam.NonlinearFactorGraph()
+    initial = gtsam.Values()
+    for f in frames:
+        initial.insert(X(f), _pose3(odometry_camera[f]))
+    graph.add(gtsam.PriorFactorPose3(X(frames[0]), _pose3(odometry_camera[frames[0]]),
+                                     gtsam.noiseModel.Isotropic.Sigma(6, 1e-6)))
+    for a, b in zip(frames[:-1], frames[1:]):
+        Z = geometry.invert(odometry_camera[a]) @ odometry_camera[b]
+        graph.add(gtsam.BetweenFactorPose3(X(a), X(b), _pose3(Z), odometry_noise(Z)))
+    huber = gtsam.noiseModel.mEstimator.Huber.Create(1.345)
+    cauchy = gtsam.noiseModel.mEstimator.Cauchy.Create(1.0)
+    vis = gtsam.noiseModel.Robust.Create(huber, _sigmas(VISION_SIGMA_R_RAD, VISION_SIGMA_T_M))
+    chain = gtsam.noiseModel.Robust.Create(huber, _sigmas(CHAIN_SIGMA_R_RAD, CHAIN_SIGMA_T_M))
+    loop = gtsam.noiseModel.Robust.Create(cauchy, _sigmas(LOOP_SIGMA_R_RAD, LOOP_SIGMA_T_M))
+    known = set(frames)
+    pos = np.array([odometry_camera[f][:3, 3] for f in frames])
+    along = dict(zip(frames, np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(pos, axis=0), axis=1))])))
+    rejected = 0
+    for edges, noise in ((vision.chain, chain), (vision.members, vis), (vision.loops, loop)):
+        for a, b, Z in edges:
+            if a in known and b in known and a != b:
+                O = geometry.invert(odometry_camera[a]) @ odometry_camera[b]
+                if not agrees_with_wheels(Z, O, abs(along[b] - along[a]), edges is vision.loops):
+                    rejected += 1
+                    continue
+                graph.add(gtsam.BetweenFactorPose3(X(a), X(b), _pose3(Z), noise))
+    floor_noise = gtsam.noiseModel.Diagonal.Sigmas(np.array([FLOOR_SIGMA_TILT_RAD, FREE, FLOOR_SIGMA_TILT_RAD,
+                                                             FREE, FLOOR_SIGMA_HEIGHT_M, FREE]))
+    # in the camera's own axes (x right, y down, z forward): tilt about x and z, height along y
+    t0 = time.perf_counter()
+    current = initial
+    error_before = graph.error(initial)
+    n_base = graph.size()
+    for _ in range(2 if floor else 1):
+        g = gtsam.NonlinearFactorGraph(graph)
+        if floor:
+            for f in frames:
+                g.add(gtsam.PriorFactorPose3(X(f), _pose3(floor_prior(current.atPose3(X(f)).matrix(), T_mount_world)),
+                                             floor_noise))
+        params = gtsam.LevenbergMarquardtParams()
+        params.setMaxIterations(50)
+        current = gtsam.LevenbergMarquardtOptimizer(g, current, params).optimize()
+    solve_s = time.perf_counter() - t0
+    poses = {f: current.atPose3(X(f)).matrix() for f in frames}
+    quality = {f: "tracked" if f in vision.tracked else "odometry" for f in frames}
+    return FusionResult(poses, quality, solve_s, n_base + (len(frames) if floor else 0), float(error_before),
+                        float(graph.error(current)), rejected)
