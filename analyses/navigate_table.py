@@ -36,6 +36,10 @@ def read_run(run: Path) -> tuple[dict[str, Any], list[dict[str, str]]]:
             raise UserInputError(metrics_path, f"lacks {key!r}: not the metrics of `rnrnav navigate`")
     episodes = Path(run) / "episodes.csv"
     rows = list(csv.DictReader(open(episodes))) if episodes.is_file() else []
+    missing = {"episode", "start", "goal", "success", "cause", "final_error_m", "goal_error_m", "steps"} - set(
+        rows[0] if rows else {})
+    if rows and missing:
+        raise UserInputError(episodes, f"lacks the columns {', '.join(sorted(missing))}: not written by `rnrnav navigate`")
     return metrics, rows
 
 
@@ -48,7 +52,10 @@ def navigate_table(runs: list[Path], out: Path) -> dict[str, Any]:
     data = [read_run(r) for r in runs]
     by: dict[tuple[str, str], tuple[dict[str, Any], list[dict[str, str]], Path]] = {}
     for (m, rows), run in zip(data, runs):
-        by[(row_key(m), m["world"])] = (m, rows, run)
+        key = (row_key(m), m["world"])
+        if key in by:
+            raise UserInputError(run, f"is a second {key[0]} run in {key[1]} (the first: {by[key][2]}): one per table")
+        by[key] = (m, rows, run)
     methods = list(dict.fromkeys(row_key(m) for m, _ in data))
     lines = ["# Table III analog (simulated Jackal)", "",
              "Success: stopped by itself within 0.5 m of the true goal without a collision; 1 m: Habitat's ImageNav "

@@ -128,9 +128,15 @@ def ensure_survey(config: NavigateConfig, out: Path) -> Path:
                                  "of another world")
         return survey
     survey = out / "survey.mcap"
-    if not survey.exists():
-        w, h = NAV_RESOLUTION
-        record_simulation(SimConfig(config.world, "survey", None, config.seed, w, h), survey)
+    if survey.exists():  # an earlier run's: only if it is this world's, recorded with this seed
+        with SessionReader(survey) as reader:
+            source = reader.info.source.split()
+        if f"world={config.world}" not in source or f"seed={config.seed}" not in source:
+            raise UserInputError(survey, f"is the survey of another run ({' '.join(source[1:4])}), not world "
+                                 f"{config.world!r} seed {config.seed}: use another --out")
+        return survey
+    w, h = NAV_RESOLUTION
+    record_simulation(SimConfig(config.world, "survey", None, config.seed, w, h), survey)
     return survey
 
 
@@ -244,6 +250,8 @@ def _navigate_world(config: NavigateConfig) -> dict[str, Any]:
     points = viewpoints(world)
     pairs = episode_pairs(config.pairs, len(points))
     out = Path(config.out)
+    if out.exists() and not out.is_dir():
+        raise UserInputError(out, "is a file, not a run directory")
     if (out / "metrics.json").exists() and not config.force:
         raise UserInputError(out, "already holds a run (pass --force to overwrite it)")
     if config.survey is not None:

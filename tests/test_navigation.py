@@ -90,15 +90,24 @@ def test_the_planner_turns_towards_the_path_drives_along_it_and_stops_at_the_goa
     assert far.action(np.array([1.5, 3.0, 0.0])) == (Action.STOP, False)
 
 
-class OnlyTheProtocol:
-    """A robot exposing the Robot protocol and nothing else: the loop cannot read the simulator's truth."""
+def only_the_protocol(sim: SimRobot):
+    """A robot exposing the Robot protocol and nothing else (the simulator held in a closure): the loop cannot
+    read the simulator's truth."""
 
-    def __init__(self, sim: SimRobot) -> None:
-        self._sim = sim
-        self.observe, self.act, self.camera_mount = sim.observe, sim.act, sim.camera_mount
+    class Proxy:
+        def observe(self):
+            return sim.observe()
 
-    def __getattr__(self, name):
-        raise AssertionError(f"the navigator read {name!r} of the robot")
+        def act(self, action):
+            return sim.act(action)
+
+        def camera_mount(self):
+            return sim.camera_mount()
+
+        def __getattr__(self, name):
+            raise AssertionError(f"the navigator read {name!r} of the robot")
+
+    return Proxy()
 
 
 def test_the_closed_loop_reaches_a_goal_in_the_lab_through_the_robot_protocol_only():
@@ -112,7 +121,7 @@ def test_the_closed_loop_reaches_a_goal_in_the_lab_through_the_robot_protocol_on
     mount = sim.camera_mount()
     goal_robot = SimRobot(world, goal, 1, KinectConfig(width=160, height=120))
     goal_cam = planar_pose(goal_robot.jackal.T_world_camera())
-    ep = navigate(OnlyTheProtocol(sim), OdometryOnly(), grid, goal_cam, 1.0, NavigationConfig(max_steps=200),
+    ep = navigate(only_the_protocol(sim), OdometryOnly(), grid, goal_cam, 1.0, NavigationConfig(max_steps=200),
                   prior=planar_pose(sim.jackal.T_world_camera()))
     assert ep.outcome == "stopped" and sim.jackal.collisions == 0
     assert np.hypot(sim.jackal.x - goal[0], sim.jackal.y - goal[1]) < 0.5
@@ -190,6 +199,16 @@ def test_navigate_refuses_bad_input_in_one_line(lab_survey, cli, tmp_path):
         assert needle in err and "Traceback" not in err and len(err.strip().splitlines()) == 1, err
     code, _, err = cli("navigate-table", tmp_path, "--out", tmp_path / "t.md")
     assert code == 2 and "metrics.json" in err
+    (tmp_path / "a_file").write_text("x")
+    code, _, err = cli("navigate", "--world", "lab", "--out", tmp_path / "a_file")
+    assert code == 2 and "not a run directory" in err
+    import shutil
+
+    other = tmp_path / "other_run"
+    other.mkdir()
+    shutil.copy(lab_survey, other / "survey.mcap")  # an earlier lab run's survey
+    code, _, err = cli("navigate", "--world", "corridor", "--out", other)
+    assert code == 2 and "another run" in err and len(err.strip().splitlines()) == 1
 
 
 def test_the_table_weights_the_total_by_episodes_and_lists_each_failure(tmp_path, cli):
@@ -207,6 +226,8 @@ def test_the_table_weights_the_total_by_episodes_and_lists_each_failure(tmp_path
     text = (tmp_path / "t.md").read_text()
     assert "| RNR-Nav | 50.0 | 25.0 | 40.6 |" in text  # (10 + 3) / 32
     assert text.count("| 1 | b -> a | goal mislocalized |") == 2
+    code, _, err = cli("navigate-table", tmp_path / "lab", tmp_path / "lab", "--out", tmp_path / "t2.md")
+    assert code == 2 and "a second rnrnav run in lab" in err  # one row per method and world, never overwritten
 
 
 def test_episodes_on_a_map_from_recovered_poses_are_scored_in_that_map_s_world(lab_survey, tmp_path):

@@ -44,6 +44,7 @@ def test_vision_corrects_the_wheels_drift_and_the_wheels_pose_what_vision_lost()
             d[:3, 3] *= 1.01
             T = T @ d @ geometry.invert(MOUNT) @ planar(0, 0, math.radians(0.02)) @ MOUNT
         odom[k] = T.copy()
+        odom[k][2, 3] += 0.0005 * k  # and the camera's height creeping up (0.2 m by the end)
     # vision: keyframes every 10 frames, tracked everywhere but frames 150-229, and one loop closure
     vis = VisualConstraints()
     tracked = [k for k in range(n) if not 150 <= k < 230]
@@ -51,8 +52,10 @@ def test_vision_corrects_the_wheels_drift_and_the_wheels_pose_what_vision_lost()
     kfs = [k for k in tracked if k % 10 == 0]
     vis.chain = [(a, b, rel(truth, a, b)) for a, b in zip(kfs[:-1], kfs[1:])]
     vis.members = [(k - k % 10, k, rel(truth, k - k % 10, k)) for k in tracked if k % 10 and k - k % 10 in vis.tracked]
-    vis.loops = [(0, 400, rel(truth, 0, 400))]
+    wrong = rel(truth, 0, 200) @ planar(1.0, 0.0, 0.3)  # a look-alike: 1 m and 17 deg off the truth
+    vis.loops = [(0, 400, rel(truth, 0, 400)), (0, 200, wrong)]
     result = fuse(odom, vis, MOUNT)
+    assert result.rejected == 1  # the wheels contradict the look-alike: left out
     assert sorted(result.poses) == list(range(n))  # every frame posed
     assert result.quality[100] == "tracked" and result.quality[180] == "odometry"
 
@@ -65,15 +68,40 @@ def test_vision_corrects_the_wheels_drift_and_the_wheels_pose_what_vision_lost()
     assert e_fused[150:230].max() < 0.15  # the gap, bridged by the wheels between what vision fixed
     heights = np.array([result.poses[k][2, 3] for k in range(n)])
     assert np.abs(heights - 0.5).max() < 0.02  # the floor prior keeps the camera at its mount's height
+    # the wheels alone: the floor still holds the height, without it the creep stays
+    wheels = fuse(odom, VisualConstraints(), MOUNT).poses
+    unfloored = fuse(odom, VisualConstraints(), MOUNT, floor=False).poses
+    assert max(abs(wheels[k][2, 3] - 0.5) for k in range(n)) < 0.02
+    assert max(abs(unfloored[k][2, 3] - 0.5) for k in range(n)) > 0.15
 
 
 def test_the_floor_prior_keeps_the_mounts_tilt_and_height_under_any_heading():
-    T = planar(2.0, -1.0, 2.5) @ MOUNT
+    c, s = math.cos(math.radians(-20)), math.sin(math.radians(-20))
+    pitched = MOUNT.copy()
+    pitched[:3, :3] = MOUNT[:3, :3] @ np.array([[1, 0, 0], [0, c, -s], [0, s, c]])  # looking 20 deg down
+    T = planar(2.0, -1.0, 2.5) @ pitched
     T[2, 3] = 0.8  # a wrong height
-    P = floor_prior(T, MOUNT)
+    P = floor_prior(T, pitched)
     assert np.allclose(P[:2, 3], [T[0, 3], T[1, 3]]) and abs(P[2, 3] - 0.5) < 1e-9
-    assert np.allclose(P[:3, 2], T[:3, 2], atol=1e-9)  # same heading of the optical axis
-    assert abs(P[2, 1] - MOUNT[2, 1]) < 1e-9  # camera y stays as level as mounted
+    yaw = lambda M: math.atan2(M[1, 2], M[0, 2])
+    assert abs(yaw(P) - yaw(T)) < 1e-9  # same heading of the optical axis
+    assert np.allclose(P[2, :3], pitched[2, :3], atol=1e-9)  # tilted as mounted, whatever the heading
+
+
+def test_the_floor_constrains_the_base_not_the_pitched_camera_s_own_axes():
+    """Driving 0.3 m forward with a camera pitched 20 deg down is no change of height: the floor factor's
+    information must not see it, while a 5 cm rise must cost (25 / 4 in units of sigma^2)."""
+    from recorders.poses.fusion import FLOOR_SIGMA_HEIGHT_M, floor_noise_model
+
+    c, s = math.cos(math.radians(-20)), math.sin(math.radians(-20))
+    pitched = MOUNT.copy()
+    pitched[:3, :3] = MOUNT[:3, :3] @ np.array([[1, 0, 0], [0, c, -s], [0, s, c]])
+    info = np.linalg.inv(floor_noise_model(pitched).covariance())
+    forward_cam = geometry.invert(pitched)[:3, :3] @ np.array([0.3, 0.0, 0.0])  # base forward in camera axes
+    up_cam = geometry.invert(pitched)[:3, :3] @ np.array([0.0, 0.0, 0.05])
+    cost = lambda t: float(np.concatenate([np.zeros(3), t]) @ info @ np.concatenate([np.zeros(3), t]))
+    assert cost(forward_cam) < 1e-3
+    assert abs(cost(up_cam) - (0.05 / FLOOR_SIGMA_HEIGHT_M) ** 2) < 0.05
 
 
 def test_poses_refuses_odometry_it_cannot_use_in_one_line(sample_session, tmp_path, cli):

@@ -5,9 +5,9 @@ Nodes: every RGB-D frame's camera pose. Factors:
   sigma growing with the motion (ODOM_SIGMA_*); frames where vision fails keep a pose from the wheels;
 - vision: the ORB tracker's keyframe chain, every tracked frame to its keyframe, and its loop closures
   (Huber on the chain, Cauchy on loops, so one wrong match cannot drag the graph);
-- the floor: a robot's camera keeps its height and its tilt (pitch, roll) while it drives; a prior on those
-  three per frame (yaw and position free), re-centred once on the first solution;
-- the gauge: frame 0 at the camera on the robot at the odometry origin (z up, floor at z = 0).
+- the floor: a robot's base keeps its height and its roll and pitch while it drives; a prior on those three
+  per frame (yaw and position free), carried to the camera through the mount, re-centred once;
+- the gauge: frame 0 at its odometry pose through the mount (z up, floor at z = 0).
 GTSAM (Levenberg-Marquardt on the sparse graph) replaces the dense hand-written Gauss-Newton: thousands of
 frames solve in seconds.
 """
@@ -123,6 +123,17 @@ def floor_prior(T_current: np.ndarray, T_mount_world: np.ndarray) -> np.ndarray:
     return T
 
 
+def floor_noise_model(T_base_camera: np.ndarray):
+    """The floor's sigmas are the base's (roll, pitch, height; yaw and position free), carried into the camera's
+    tangent through the mount: a camera perturbed by xi_c is its base perturbed by xi_b = Ad_M xi_c, so
+    Sigma_c = Ad_M^-1 Sigma_b Ad_M^-T (a pitched camera's forward motion is not a change of height)."""
+    import gtsam
+
+    sigma_base = np.array([FLOOR_SIGMA_TILT_RAD, FLOOR_SIGMA_TILT_RAD, FREE, FREE, FREE, FLOOR_SIGMA_HEIGHT_M])
+    A = _pose3(geometry.invert(T_base_camera)).AdjointMap()
+    return gtsam.noiseModel.Gaussian.Covariance(A @ np.diag(sigma_base ** 2) @ A.T)
+
+
 def fuse(odometry_camera: dict[int, np.ndarray], vision: VisualConstraints, T_mount_world: np.ndarray,
          floor: bool = True) -> FusionResult:
     """odometry_camera: frame -> camera pose by the wheels alone (odom frame = world); returns every frame's
@@ -157,9 +168,7 @@ def fuse(odometry_camera: dict[int, np.ndarray], vision: VisualConstraints, T_mo
                     rejected += 1
                     continue
                 graph.add(gtsam.BetweenFactorPose3(X(a), X(b), _pose3(Z), noise))
-    floor_noise = gtsam.noiseModel.Diagonal.Sigmas(np.array([FLOOR_SIGMA_TILT_RAD, FREE, FLOOR_SIGMA_TILT_RAD,
-                                                             FREE, FLOOR_SIGMA_HEIGHT_M, FREE]))
-    # in the camera's own axes (x right, y down, z forward): tilt about x and z, height along y
+    floor_noise = floor_noise_model(T_mount_world)
     t0 = time.perf_counter()
     current = initial
     error_before = graph.error(initial)

@@ -186,7 +186,9 @@ def recover_poses(config: PoseRecoveryConfig) -> PoseRecoveryResult:
 
             T_base_camera = reader.static_transform()
             fused = fuse(odom_camera, track.visual, T_base_camera)  # the camera on the robot at the origin
-            poses, quality = fused.poses, fused.quality
+            # frames vision tracked where the wheels are silent (a gap in /odom) keep their visual pose
+            poses = dict(sorted({**poses, **fused.poses}.items()))
+            quality = {**quality, **fused.quality}
             extra["fusion"] = {"solver": "gtsam levenberg-marquardt", "solve_s": round(fused.solve_s, 3),
                                "factors": fused.factors, "error_before": round(fused.error_before, 1),
                                "error_after": round(fused.error_after, 1)}
@@ -226,4 +228,4 @@ def check_odometry_input(reader: SessionReader, odometry: Trajectory, session: P
     if len(frames) and (odometry.stamps_ns[-1] < frames[0] or odometry.stamps_ns[0] > frames[-1]):
         raise UserInputError(session, f"its /odom ({odometry.stamps_ns[0] * 1e-9:.1f}-{odometry.stamps_ns[-1] * 1e-9:.1f} s) "
                              f"does not overlap its frames ({frames[0] * 1e-9:.1f}-{frames[-1] * 1e-9:.1f} s): a clock "
-                             "offset? (`rnrnav merge --offset`) or pass --no-odometry")
+                             "offset? (`rnrnav merge --clock-offset`) or pass --no-odometry")

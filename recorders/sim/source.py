@@ -57,6 +57,8 @@ class SimSource:
         if config.camera_pitch_deg is not None and not -90.0 <= config.camera_pitch_deg <= 90.0:
             raise UserInputError(None, f"--camera-pitch {config.camera_pitch_deg:g}: must be within -90..90 degrees "
                                        "(negative looks down)")
+        if config.seconds is None and config.route == "random":
+            raise ValueError("the random route has no end: give it a duration")
         self.rng = np.random.default_rng(config.seed)
         kinect = KinectConfig(width=config.width, height=config.height)
         self.kinect = kinect
@@ -97,7 +99,7 @@ class SimSource:
                 obs = robot.observe()
                 yield (CameraSample(stamp, K, w, h), ColorSample(stamp, rgb=obs.rgb), DepthSample(stamp, obs.depth_mm))
                 yield PoseSample(stamp, "ground_truth", robot.jackal.T_world_camera())
-            if step == n_steps or ended:
+            if step == n_steps or (ended and step % frame_every == 0):
                 break
             # the route drives jackal.step for one control step; a tour driven once ends with its last frame
             ended = next(commands, _END) is _END and whole_tour
