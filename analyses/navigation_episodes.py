@@ -24,6 +24,7 @@ import cv2
 import numpy as np
 import torch
 
+from analyses.navigation_plot import draw_episode
 from recorders.alignment import umeyama
 from recorders.errors import UserInputError, require_file
 from recorders.grid_planning import plan_path
@@ -61,7 +62,8 @@ MAP_EVERY = 10
 # Resolution of the simulated Kinect: the encoder standardises every frame to fx = 128 (about 156 x 117 from
 # a Kinect), so rendering more pixels than 160 x 120 would be thrown away.
 NAV_RESOLUTION = (160, 120)
-# A goal image whose best logit stays below this is not localized (a blank wall, a view of nothing mapped).
+# A goal image whose best logit stays below this is not localized. Off by default (0): on the lab and corridor
+# goal views the scores (10-18) did not separate right placements from wrong ones.
 MIN_GOAL_SCORE = 0.0
 
 
@@ -136,6 +138,7 @@ def ensure_survey(config: NavigateConfig, out: Path) -> Path:
                                  f"{config.world!r} seed {config.seed}: use another --out")
         return survey
     w, h = NAV_RESOLUTION
+    out.mkdir(parents=True, exist_ok=True)
     record_simulation(SimConfig(config.world, "survey", None, config.seed, w, h), survey)
     return survey
 
@@ -254,11 +257,8 @@ def _navigate_world(config: NavigateConfig) -> dict[str, Any]:
         raise UserInputError(out, "is a file, not a run directory")
     if (out / "metrics.json").exists() and not config.force:
         raise UserInputError(out, "already holds a run (pass --force to overwrite it)")
-    if config.survey is not None:
-        ensure_survey(config, out)  # refuse another world's survey before anything is written
-    out.mkdir(parents=True, exist_ok=True)
-    (out / "episodes").mkdir(exist_ok=True)
-    survey = ensure_survey(config, out)
+    survey = ensure_survey(config, out)  # another world's survey is refused before anything is written
+    (out / "episodes").mkdir(parents=True, exist_ok=True)
     variant = NAV_ENCODER_OF[config.method]
     rnrmap = ensure_map(config, survey, out, variant)
     encoder, manifest = load_checkpoint(shipped(variant))
@@ -300,13 +300,11 @@ def _navigate_world(config: NavigateConfig) -> dict[str, Any]:
                                   f"start={start_name} goal={goal_name} seed={ep_seed} {kinect.width}x{kinect.height}",
                            description=f"navigation episode {k}: {start_name} -> {goal_name} ({config.method})")
         robot = RecordingRobot(sim, out / "episodes" / f"{k:02d}.mcap", info)
-        truth_base: list[np.ndarray] = []
-        est_base: list[np.ndarray] = []
+        truth_base: list[np.ndarray] = []  # the true base pose after each step
 
-        def on_step(step, res, sim=sim, truth_base=truth_base, est_base=est_base, k=k, goal_true=goal_true,
+        def on_step(step, sim=sim, truth_base=truth_base, k=k, goal_true=goal_true,
                     goal_est=base_of(goal_cam_est, offset)) -> bool:
             nonlocal global_index
-            est_base.append(step.base)
             tb = base_of(planar_pose((to_map @ sim.jackal.T_world_camera())), offset)  # after the action
             truth_base.append(tb)
             if rec is not None:
@@ -326,12 +324,11 @@ def _navigate_world(config: NavigateConfig) -> dict[str, Any]:
         robot.finish()
         loc_ms += [s.loc_ms for s in episode.steps]
         start_true = base_of(start_true_cam, offset)
+        est_base = [s.base for s in episode.steps]  # the estimate each action was chosen from
         row = score_episode(k, start_name, goal_name, sim, world, start, goal, episode, goal_true, start_true,
                             truth_base, est_base)
         row["localized_goal_error_m"] = round(localized_goal_error, 3)
         rows.append(row)
-        from analyses.navigation_plot import draw_episode
-
         truth_xy = np.array([start_true[:2]] + [t[:2] for t in truth_base])
         est_xy = np.array([e[:2] for e in est_base]) if est_base else np.zeros((0, 2))
         draw_episode(out / "episodes" / f"{k:02d}.png", grid, episode.paths, truth_xy, est_xy, goal_true[:2],

@@ -116,7 +116,7 @@ def inspect_session(config: InspectConfig) -> InspectReport:
         stamps = {t: reader.stamps(t) for t in reader.topic_types}
         metadata = reader.metadata()
         recording = metadata.get(topics.RECORDING_METADATA_NAME)
-        recovered = reader.metadata().get(RECOVERED_METADATA_NAME)
+        recovered = metadata.get(RECOVERED_METADATA_NAME)
         info = reader.info
         pose_sources = reader.pose_sources()
     all_t = [s for s in stamps.values() if len(s)]

@@ -7,14 +7,13 @@ from the localization method fed with odometry increments.
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass, field
-from typing import Any, Callable, Protocol
+from dataclasses import dataclass
+from typing import Callable, Protocol
 
 import numpy as np
 import torch
 
 from recorders.grid_planning import OccupancyGrid
-from recorders.messages import OdometrySample
 from recorders.sim.jackal import Action
 from recorders.sim.robot import Observation as RobotObservation
 from recorders.sim.robot import Robot
@@ -60,13 +59,9 @@ class Step:
     action: Action
     estimate: np.ndarray  # camera (x, y, yaw) in the map's world, before the action
     base: np.ndarray  # base (x, y, yaw) from that estimate
-    local_goal: np.ndarray | None
     replanned: bool
     loc_ms: float  # the localization of the frame that led to this action
     path: np.ndarray | None = None  # the new global path, when this step replanned
-    odometry: OdometrySample | None = None  # what the wheels reported after it
-    observation: RobotObservation | None = None  # the frame seen after it
-    info: dict[str, Any] = field(default_factory=dict)
 
 
 @dataclass
@@ -77,7 +72,6 @@ class Episode:
     steps: list[Step]
     outcome: str  # "stopped" (by itself), "no_path", "step_limit", "interrupted" (on_step said stop)
     paths: list[np.ndarray]
-    first: StepResult | None = None
 
 
 @dataclass(frozen=True)
@@ -88,7 +82,7 @@ class NavigationConfig:
 
 def navigate(robot: Robot, tracker: Tracker, grid: OccupancyGrid, goal_camera: np.ndarray, goal_score: float,
              config: NavigationConfig = NavigationConfig(), prior: np.ndarray | None = None,
-             on_step: Callable[[Step, StepResult], bool] | None = None) -> Episode:
+             on_step: Callable[[Step], bool] | None = None) -> Episode:
     """Drive to the goal (the goal image's camera pose as localized on the map). `prior` is a start pose for
     methods that need one (odometry alone); `on_step` sees every step and may end the episode (False)."""
     mount = robot.camera_mount()
@@ -100,7 +94,6 @@ def navigate(robot: Robot, tracker: Tracker, grid: OccupancyGrid, goal_camera: n
     t0 = time.perf_counter()
     res = tracker.start(to_observation(obs, mount), prior)
     loc_ms = 1000 * (time.perf_counter() - t0)
-    first = res
     steps: list[Step] = []
     paths: list[np.ndarray] = []
     predicted = None
@@ -112,29 +105,27 @@ def navigate(robot: Robot, tracker: Tracker, grid: OccupancyGrid, goal_camera: n
         before = planner.replans
         action, reachable = planner.action(base, jumped)
         replanned = planner.replans > before
-        if replanned and planner.path is not None:
-            paths.append(planner.path.copy())
-        step = Step(k, action, est, base, None if planner.local_goal is None else planner.local_goal.copy(),
-                    replanned, loc_ms, paths[-1] if replanned and planner.path is not None else None, info=dict(res.info))
+        new_path = planner.path.copy() if replanned and planner.path is not None else None
+        if new_path is not None:
+            paths.append(new_path)
+        step = Step(k, action, est, base, replanned, loc_ms, new_path)
+        steps.append(step)
         if action is Action.STOP:
-            steps.append(step)
             outcome = "stopped" if reachable else "no_path"
             if on_step is not None:
-                on_step(step, res)
+                on_step(step)
             break
         odom = robot.act(action)
         cam_odom = planar_pose(odom.T_odom_base @ mount)
         d = between(odom_cam, cam_odom)
         odom_cam = cam_odom
         obs = robot.observe()
-        step.odometry, step.observation = odom, obs
-        steps.append(step)
         predicted = compose(est, d)
         t0 = time.perf_counter()
         res = tracker.step(to_observation(obs, mount), d)
         loc_ms = 1000 * (time.perf_counter() - t0)
-        if on_step is not None and on_step(step, res) is False:
+        if on_step is not None and on_step(step) is False:
             outcome = "interrupted"
             break
-    return Episode(np.asarray(goal_camera, float), goal_base, float(goal_score), steps, outcome, paths, first)
+    return Episode(np.asarray(goal_camera, float), goal_base, float(goal_score), steps, outcome, paths)
 

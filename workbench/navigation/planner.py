@@ -94,7 +94,7 @@ class Planner:
             return Action.STOP, True
         if self.needs_replan(xy, jumped) and not self.plan(xy):
             return Action.STOP, False
-        target = self.goal if float(np.hypot(*(self.goal - xy))) < self.config.local_goal_reached_m else self.local_goal
+        target = self.local_goal
         err = float(wrap_angle(math.atan2(target[1] - xy[1], target[0] - xy[0]) - pose[2]))
         if abs(err) <= self.config.heading_tolerance_rad:
             return Action.FORWARD, True
