@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 import os
+import socket
 import subprocess
 import sys
 from pathlib import Path
@@ -164,10 +165,14 @@ def test_eval_render_writes_the_table(checkpoints, session, tmp_path, cli):
 def test_data_parallel_replicas_hold_identical_weights(session, tmp_path):
     env = {**os.environ, "OMP_NUM_THREADS": "1", "MASTER_ADDR": "127.0.0.1"}
     torchrun = Path(sys.executable).with_name("torchrun")
-    proc = subprocess.run([str(torchrun), "--nproc_per_node=2", "--master_addr=127.0.0.1", "--master_port=29533",
+    with socket.socket() as probe:  # a port nobody holds, not a fixed one another run may still have
+        probe.bind(("127.0.0.1", 0))
+        port = probe.getsockname()[1]
+    proc = subprocess.run([str(torchrun), "--nproc_per_node=2", "--master_addr=127.0.0.1", f"--master_port={port}",
                            str(REPO / "tests" / "helpers" / "ddp_train.py"), str(tmp_path / "ddp"), str(session)],
                           capture_output=True, text=True, env=env, cwd=REPO, timeout=300)
-    assert proc.returncode == 0, proc.stderr[-2000:]
+    ranks_said = [ln for ln in proc.stderr.splitlines() if "elastic" not in ln and ln.strip()]
+    assert proc.returncode == 0, "\n".join(ranks_said[:40])
     meta = json.loads((tmp_path / "ddp" / "checkpoint.json").read_text())["meta"]
     assert meta["world_size"] == 2
     a, b = meta["replica_checksums"]

@@ -114,6 +114,17 @@ def example_loss(model: torch.nn.Module, batch: dict[str, torch.Tensor], cfg: Mo
 
 
 def train_autoencoder(config: TrainConfig) -> TrainResult:
+    """Train (or resume) one autoencoder; under torchrun the process group this opens is closed here too:
+    a gloo group left to the interpreter's teardown can abort a rank after the work is done."""
+    owns_group = not (dist.is_available() and dist.is_initialized())
+    try:
+        return _train_autoencoder(config)
+    finally:
+        if owns_group and dist.is_available() and dist.is_initialized():
+            dist.destroy_process_group()
+
+
+def _train_autoencoder(config: TrainConfig) -> TrainResult:
     rank, world, device = _distributed(config.device)
     if config.threads:
         torch.set_num_threads(config.threads)
