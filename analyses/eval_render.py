@@ -26,6 +26,7 @@ from recorders.session.reader import SessionReader
 from workbench.mapping import aligned, map_from_frames, posed_frames, to_tensors
 from workbench.rnrmap.gravity import session_alignment
 from recorders.progress import progress
+from workbench.provenance import checkpoint_identity, machine
 from workbench.rnrmap.checkpoint import load_checkpoint, shipped
 from workbench.rnrmap.config import VARIANTS
 from workbench.rnrmap.registration import MapFrame
@@ -111,7 +112,9 @@ def eval_render(config: EvalRenderConfig) -> EvalRenderResult:
              "baselines": base_results, "gravity": {k: v for k, v in alignment.to_dict().items() if k != "T"},
              "map_frames": len(seen), "lpips_reason": lpips_reason, "details": summary_details(results),
              "checkpoints": {v: str(config.checkpoints.get(v, shipped(v))) for v in config.variants},
-             "render_s_per_frame": timings}
+             "render_s_per_frame": timings, "machine": machine(),
+             "checkpoint_sha256": {v: checkpoint_identity(config.checkpoints.get(v, shipped(v)))["sha256"]
+                                   for v in config.variants}}
     write_metrics_json(out / "metrics.json", results, frames_count, extra)
     (out / "table.md").write_text(table_markdown(results, frames_count, baselines=base_results) + "\n")
     write_grid_png(out / "renders.png", [frames[i][0] for i in grid_idx], renders)

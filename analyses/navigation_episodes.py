@@ -50,6 +50,7 @@ from workbench.navigation.navigator import (MAX_STEPS, Episode, NavigationConfig
                                             to_observation)
 from workbench.navigation.planner import path_length
 from workbench.navigation.planning_grid import planning_grid
+from workbench.provenance import checkpoint_identity, machine
 from workbench.rnrmap.checkpoint import load_checkpoint, model_hash, shipped
 from workbench.rnrmap.gravity import GravityAlignment
 from workbench.rnrmap.mapfile import RNRMap
@@ -388,6 +389,12 @@ def write_episodes_csv(path: Path, rows: list[dict[str, Any]]) -> None:
             w.writerow({c: r[c] for c in CSV_COLUMNS})
 
 
+def used_checkpoints(method: str) -> list[Path]:
+    """The shipped encoder and localizer an episode of `method` runs on."""
+    variant = NAV_ENCODER_OF[method]
+    return [shipped(variant), shipped_localizer(variant)]
+
+
 def summarize(config: NavigateConfig, rows: list[dict[str, Any]], loc_ms: list[float], wall_s: float) -> dict[str, Any]:
     n = len(rows)
     causes: dict[str, int] = {}
@@ -407,4 +414,5 @@ def summarize(config: NavigateConfig, rows: list[dict[str, Any]], loc_ms: list[f
         "max_steps": config.max_steps, "resolution": list(NAV_RESOLUTION),
         "goal": "oracle (ablation: the goal's true pose)" if config.oracle_goal else "localized goal image",
         "localized_goal_error_m_median": round(float(np.median([r["localized_goal_error_m"] for r in rows])), 3),
+        "checkpoints": [checkpoint_identity(d) for d in used_checkpoints(config.method)], "machine": machine(),
     }

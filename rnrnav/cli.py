@@ -8,10 +8,11 @@ import sys
 from recorders import __version__
 from recorders.errors import UserInputError
 from rnrnav.commands import (eval_cmd, evaltraj_cmd, export_cmd, import_cmd, inspect_cmd, localize_cmd, map_cmd,
-                             merge_cmd, navigate_cmd, poses_cmd, record_cmd, recover_cmd, sim_cmd, slice_cmd, train_cmd, view_cmd)
+                             merge_cmd, navigate_cmd, poses_cmd, record_cmd, recover_cmd, report_cmd, sim_cmd, slice_cmd, train_cmd,
+                             view_cmd)
 
 COMMANDS = (import_cmd, record_cmd, sim_cmd, inspect_cmd, recover_cmd, view_cmd, merge_cmd, slice_cmd, export_cmd, poses_cmd,
-            evaltraj_cmd, train_cmd, map_cmd, eval_cmd, localize_cmd, navigate_cmd)
+            evaltraj_cmd, train_cmd, map_cmd, eval_cmd, localize_cmd, navigate_cmd, report_cmd)
 EXIT_USER_ERROR = 2
 
 

@@ -43,6 +43,8 @@ def test_localize_runs_every_method_and_writes_its_results(jackal, cli, tmp_path
         assert METRIC_KEYS <= set(m) and m["method"] == method and m["frames"] == 5 and m["odometry"] == "/odom"
         assert json.loads((run / "metrics.json").read_text()) == m
         assert 0.0 <= m["rr"] <= 1.0 and m["e_dist_m"] >= 0
+        if method == "odometry":  # every run carries dead reckoning from the start: the odometry method is exactly that
+            assert m["odometry_baseline"] == {k: m[k] for k in ("e_dist_m", "e_ori_deg", "rr")}
         rows = (run / "errors.csv").read_text().splitlines()
         assert len(rows) == 6 and rows[0].startswith("frame,stamp_ns,x,y,yaw_rad")
         assert (run / "localize.rrd").stat().st_size > 0

@@ -11,7 +11,7 @@ from workbench.rnrmap.config import VARIANTS
 
 def register(sub: argparse._SubParsersAction) -> None:
     e = sub.add_parser("eval-render", help="PSNR/SSIM/LPIPS of each variant on a session (paper's Table I)",
-                       description="The paper's rendering protocol on a session: a map from a uniform 10 %% of the "
+                       description="The paper's rendering protocol on a session: a map from a uniform 10 % of the "
                        "frames, every variant and the mean-colour and nearest-seen baselines rendered at Seen and "
                        "Full frames.", formatter_class=argparse.ArgumentDefaultsHelpFormatter)
     e.add_argument("session", type=Path)

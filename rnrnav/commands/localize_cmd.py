@@ -42,7 +42,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     t = sub.add_parser("localize-table", help="every method on every session: the Table II analog",
                        description="Run every localization method on every session and write the Markdown analog of "
                        "Table II (paper's figures beside ours) and localize_table.json. Protocol 'paper': the map "
-                       "from a uniform 10 %% of each session's frames, every --every-th frame localized; protocol "
+                       "from a uniform 10 % of each session's frames, every --every-th frame localized; protocol "
                        "'robot': SESSION=SURVEY:ROUTE pairs, the map from the survey, the route localized with its /odom.")
     t.add_argument("sessions", nargs="+", help="sessions (protocol paper) or SURVEY:ROUTE pairs (protocol robot)")
     t.add_argument("--protocol", choices=("paper", "robot"), default="paper")

@@ -31,7 +31,8 @@ from workbench.localization.method_names import DEFAULT_ODOM_NOISE, ENCODER_OF, 
 from workbench.localization.methods import (CorrelationArgmax, CorrelationFilter, LocNeRF,
                                             Observation, OdometryOnly, RenderOptimization, free_area_m2)
 from workbench.localization.particle_filter import particle_count
-from workbench.localization.pose2d import between, planar_pose, wrap_angle
+from workbench.provenance import checkpoint_identity, machine
+from workbench.localization.pose2d import between, compose, planar_pose, wrap_angle
 from workbench.rnrmap.camera import standardize
 from workbench.rnrmap.checkpoint import load_checkpoint, model_hash, shipped
 from workbench.rnrmap.gravity import GravityAlignment
@@ -191,6 +192,13 @@ def make_method(config: LocalizeConfig, rnrmap: RNRMap, encoder: Any, rng: np.ra
     return CorrelationArgmax(loc) if not m.endswith("-pf") else CorrelationFilter(loc, n, rng)
 
 
+def used_checkpoints(config: LocalizeConfig, described: dict[str, Any]) -> list[str]:
+    """The encoder, and the localizer where the method has one."""
+    if config.method in ("odometry", "locnerf", "optim"):
+        return [described["encoder"]]
+    return [described["encoder"], str(config.localizer or shipped_localizer(ENCODER_OF[config.method]))]
+
+
 def errors_of(est: np.ndarray, truth: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return np.hypot(est[:, 0] - truth[:, 0], est[:, 1] - truth[:, 1]), np.degrees(np.abs(wrap_angle(est[:, 2] - truth[:, 2])))
 
@@ -250,6 +258,8 @@ def _localize(config: LocalizeConfig) -> dict[str, Any]:
                                                float(e_d[0]), res.particles, res.weights, heat)
     est = np.array(estimates)
     err_m, err_deg = errors_of(est, replay.truth)
+    dead = dead_reckoning(replay)
+    dead_m, dead_deg = errors_of(dead, replay.truth)
     tracking = step_ms[1:] or step_ms
     metrics: dict[str, Any] = {
         "method": config.method, "session": str(config.session), "map": str(config.map), "frames": len(est),
@@ -259,11 +269,14 @@ def _localize(config: LocalizeConfig) -> dict[str, Any]:
         "odometry": replay.odometry, "every": config.every, "seed": config.seed, "angles": config.angles or None,
         "start": "given" if config.start is not None else ("global" if global_start else "ground truth"),
         "encoder": described["encoder"], "variant": described["variant"],
+        "checkpoints": [checkpoint_identity(d) for d in used_checkpoints(config, described)], "machine": machine(),
+        "odometry_baseline": {"e_dist_m": round(float(dead_m.mean()), 4), "e_ori_deg": round(float(dead_deg.mean()), 3),
+                              "rr": round(float((dead_m < SUCCESS_M).mean()), 4)},
     }
     if replay.kidnap is not None:
         at = replay.kidnap["at_frame"]
         metrics["kidnap"] = {**replay.kidnap, "frames_to_recover": frames_to_recover(err_m, at)}
-    _write_outputs(out, replay, est, err_m, err_deg, step_ms, infos)
+    _write_outputs(out, replay, est, dead, err_m, err_deg, step_ms, infos)
     if rec is not None:
         rerun_bridge.close(rec)
         (out / "localize.rrd.partial").replace(out / "localize.rrd")
@@ -273,8 +286,16 @@ def _localize(config: LocalizeConfig) -> dict[str, Any]:
     return metrics
 
 
-def _write_outputs(out: Path, replay: Replay, est: np.ndarray, err_m: np.ndarray, err_deg: np.ndarray,
-                   step_ms: list[float], infos: list[dict[str, Any]]) -> None:
+def dead_reckoning(replay: Replay) -> np.ndarray:
+    """Odometry alone from the true first pose: the baseline every run is scored beside, in the same run."""
+    poses = [replay.truth[0].astype(float)]
+    for d in replay.increments[1:]:
+        poses.append(compose(poses[-1], d))
+    return np.array(poses)
+
+
+def _write_outputs(out: Path, replay: Replay, est: np.ndarray, dead: np.ndarray, err_m: np.ndarray,
+                   err_deg: np.ndarray, step_ms: list[float], infos: list[dict[str, Any]]) -> None:
     poses = []
     for x, y, yaw in est:
         T = np.eye(4)
@@ -287,8 +308,8 @@ def _write_outputs(out: Path, replay: Replay, est: np.ndarray, err_m: np.ndarray
     with open(out / "errors.csv", "w", newline="") as f:
         w = csv.writer(f)
         w.writerow(["frame", "stamp_ns", "x", "y", "yaw_rad", "true_x", "true_y", "true_yaw_rad", "error_m", "error_deg",
-                    "step_ms", "search", "injected"])
+                    "step_ms", "search", "injected", "odom_x", "odom_y", "odom_yaw_rad"])
         for k in range(len(est)):
             w.writerow([k, replay.stamps_ns[k], *(f"{v:.4f}" for v in est[k]), *(f"{v:.4f}" for v in replay.truth[k]),
                         f"{err_m[k]:.4f}", f"{err_deg[k]:.3f}", f"{step_ms[k]:.2f}", infos[k].get("search", ""),
-                        infos[k].get("injected", "")])
+                        infos[k].get("injected", ""), *(f"{v:.4f}" for v in dead[k])])
