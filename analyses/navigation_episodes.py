@@ -25,7 +25,6 @@ import numpy as np
 import torch
 
 from analyses.navigation_plot import draw_episode
-from recorders.alignment import umeyama
 from recorders.errors import UserInputError, require_file
 from recorders.grid_planning import plan_path
 from recorders.messages import CameraSample, ColorSample, DepthSample, PoseSample, StaticTransformSample
@@ -50,9 +49,9 @@ from workbench.navigation.navigator import (MAX_STEPS, Episode, NavigationConfig
                                             to_observation)
 from workbench.navigation.planner import path_length
 from workbench.navigation.planning_grid import planning_grid
+from workbench.truth_frame import ground_truth_to_map
 from workbench.provenance import checkpoint_identity, machine
 from workbench.rnrmap.checkpoint import load_checkpoint, model_hash, shipped
-from workbench.rnrmap.gravity import GravityAlignment
 from workbench.rnrmap.mapfile import RNRMap
 
 SUCCESS_M = 0.5
@@ -157,26 +156,6 @@ def ensure_map(config: NavigateConfig, survey: Path, out: Path, variant: str) ->
     return RNRMap.load(path)
 
 
-def truth_to_map(survey: Path, rnrmap: RNRMap, pose_source: str) -> np.ndarray:
-    """The 4 x 4 taking the simulator's world to the map's: the map's gravity alignment for a map built from
-    ground truth; for recovered poses, the rigid fit (Umeyama, no scale) of the survey's true camera
-    positions onto its recovered ones as the map saw them (the referee only; the navigator never uses it)."""
-    gravity = GravityAlignment.from_dict(rnrmap.info["gravity"])
-    if pose_source == "ground_truth":
-        return gravity.T
-    with SessionReader(survey) as reader:
-        truth, est = reader.trajectory("ground_truth"), reader.trajectory(pose_source)
-    common, i, j = np.intersect1d(truth.stamps_ns, est.stamps_ns, return_indices=True)
-    if len(common) < 3:
-        raise UserInputError(survey, f"has too few frames with both ground truth and {pose_source!r} poses to score "
-                             "episodes on a map built from them")
-    dst = np.array([gravity.apply(T)[:3, 3] for T in est.poses[j]])
-    R, t, _ = umeyama(truth.poses[i][:, :3, 3], dst)
-    out = np.eye(4)
-    out[:3, :3], out[:3, 3] = R, t
-    return out
-
-
 def shortest_length(world: World, start_xy, goal_xy) -> float:
     path = plan_path(world.free_space(JackalConfig().radius_m), start_xy, goal_xy)
     return path_length(path) if path is not None else math.nan
@@ -269,7 +248,7 @@ def _navigate_world(config: NavigateConfig) -> dict[str, Any]:
     loc = CorrelationLocalizer(encoder, net, rnrmap)
     locator = GoalLocator(loc)
     grid = planning_grid(rnrmap)
-    to_map = truth_to_map(survey, rnrmap, config.pose_source)  # the simulator's world -> the map's
+    to_map = ground_truth_to_map(rnrmap.info, out / 'maps')  # the simulator's world -> the map's (referee only)
     kinect = KinectConfig(width=NAV_RESOLUTION[0], height=NAV_RESOLUTION[1])
     nav = NavigationConfig(max_steps=config.max_steps)
     rec = None

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import json
 import subprocess
 import sys
 from pathlib import Path
@@ -34,13 +35,20 @@ def test_console_script_is_installed_and_user_errors_exit_2(tmp_path):
     assert proc.stderr.strip().splitlines() == [f"rnrnav: error: {tmp_path / 'missing'}: no such TUM sequence folder"]
 
 
-def test_demo_runs_from_the_shipped_sample(tmp_path):
-    proc = subprocess.run([sys.executable, "-m", "rnrnav.demo"], capture_output=True, text=True, cwd=tmp_path, timeout=300)
-    assert proc.returncode == 0, proc.stderr
-    assert (tmp_path / "demo_output" / "teddy_sample.mcap").exists()
-    assert (tmp_path / "demo_output" / "teddy_sample.rrd").exists()
-    assert (tmp_path / "demo_output" / "teddy_sample.rnrmap").exists()
-    assert "36 RGB-D frames with ground truth" in proc.stdout
+def test_the_demo_runs_the_whole_pipeline_and_says_where_its_outputs_are(tmp_path):
+    """`make demo` on tiny settings: survey, test drive, poses, map, renders, localization, navigation,
+    report and recordings, each written where the closing lines say."""
+    proc = subprocess.run([sys.executable, "-m", "rnrnav.demo", "--quick"], capture_output=True, text=True,
+                          cwd=tmp_path, timeout=300)
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    out = json.loads((tmp_path / "demo_output" / "outputs.json").read_text())
+    assert out["poses"]["posed"] == out["poses"]["frames"] > 0
+    assert set(out["render_baselines_full_psnr"]) == {"mean-colour", "nearest-seen"} and "rnrmap++" in out["render_full_psnr"]
+    assert set(out["localize_odometry_alone"]) == {"e_dist_m", "e_ori_deg", "rr"} and out["navigate"]["episodes"] == 1
+    report = json.loads(Path(out["report"]["json"]).read_text())
+    assert report["kinds"] == {"eval-render": 1, "localize": 1, "navigate": 1}
+    for p in out["rrd"] + [out["report"]["html"], out["map"]]:
+        assert Path(p).stat().st_size > 0 and str(p) in proc.stdout
 
 
 def test_every_subcommand_has_a_description_and_shows_its_defaults(capsys):

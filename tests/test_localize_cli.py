@@ -149,3 +149,28 @@ def test_train_localizer_resumes_and_refuses_evaluation_sessions(jackal, cli, tm
                           "--out", tmp_path / "l", "--steps", "1")
     assert "evaluation session" in err
     assert np.isfinite(json.loads(o)["final"]["loss"])
+
+
+def test_a_map_from_recovered_poses_scores_replays_in_its_own_world(jackal, cli, tmp_path):
+    """The map of recovered poses lives in their frame: the replay's ground truth is carried there by the fit
+    build-map stored, so the true trajectory lies where the map has it (not where the simulator had it)."""
+    from recorders.messages import PoseSample
+    from recorders.session.reader import SessionReader
+    from recorders.session.rewrite import copy_with_poses
+
+    c, s = np.cos(0.7), np.sin(0.7)
+    move = np.array([[c, -s, 0, 1.5], [s, c, 0, -2.0], [0, 0, 1, 0.0], [0, 0, 0, 1]])
+    with SessionReader(jackal["session"]) as reader:
+        truth = reader.trajectory("ground_truth")
+    moved = tmp_path / "moved.mcap"
+    copy_with_poses(jackal["session"], moved, [PoseSample(int(t), "orb", move @ T) for t, T in zip(truth.stamps_ns, truth.poses)])
+    mp = tmp_path / "orb.rnrmap"
+    assert cli("build-map", moved, "--pose-source", "orb", "--every", "5", "--out", mp)[0] == 0
+    rows = {}
+    for name, m in (("truth", jackal["rnrmap++"]), ("orb", mp)):
+        code, _, err = cli("localize", moved, "--map", m, "--method", "odometry", "--pose-source", "ground_truth",
+                           "--out", tmp_path / name, "--every", "10", "--no-rrd")
+        assert code == 0, err
+        rows[name] = np.loadtxt(tmp_path / name / "errors.csv", delimiter=",", skiprows=1, usecols=(5, 6))
+    expect = rows["truth"] @ move[:2, :2].T + move[:2, 3]
+    assert np.allclose(rows["orb"], expect, atol=0.03)

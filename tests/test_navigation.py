@@ -231,14 +231,15 @@ def test_the_table_weights_the_total_by_episodes_and_lists_each_failure(tmp_path
 
 
 def test_episodes_on_a_map_from_recovered_poses_are_scored_in_that_map_s_world(lab_survey, tmp_path):
-    """A map built from a pose source whose world is the true one moved (as recovered poses are): the referee
-    fits the move from the survey, so true poses land where the map has them."""
-    from analyses.navigation_episodes import truth_to_map
+    """A map built from a pose source whose world is the true one moved (as recovered poses are): build-map
+    fits the move from the survey, so true poses land where the map has them; a map without the fit is refused."""
+    from recorders.errors import UserInputError
     from recorders.messages import PoseSample
     from recorders.session.reader import SessionReader
     from recorders.session.rewrite import copy_with_poses
     from workbench.mapping import BuildMapConfig, build_map
     from workbench.rnrmap.mapfile import RNRMap
+    from workbench.truth_frame import ground_truth_to_map
 
     c, s = math.cos(0.7), math.sin(0.7)
     move = np.array([[c, -s, 0, 1.5], [s, c, 0, -2.0], [0, 0, 1, 0.0], [0, 0, 0, 1]])
@@ -248,7 +249,10 @@ def test_episodes_on_a_map_from_recovered_poses_are_scored_in_that_map_s_world(l
     copy_with_poses(lab_survey, moved, [PoseSample(int(t), "orb", move @ T) for t, T in zip(truth.stamps_ns, truth.poses)])
     build_map(BuildMapConfig(moved, tmp_path / "m.rnrmap", every=20, pose_source="orb"))
     rnrmap = RNRMap.load(tmp_path / "m.rnrmap")
-    T = truth_to_map(moved, rnrmap, "orb")
+    assert rnrmap.info["ground_truth_fit"]["rmse_m"] < 0.01
+    T = ground_truth_to_map(rnrmap.info, tmp_path / "m.rnrmap")
     for k in (0, len(truth) // 2):
         expect = np.asarray(rnrmap.info["gravity"]["T"]) @ move @ truth.poses[k]
         assert np.allclose((T @ truth.poses[k])[:3, 3], expect[:3, 3], atol=0.02)
+    with pytest.raises(UserInputError, match="without ground truth"):
+        ground_truth_to_map({**rnrmap.info, "ground_truth_fit": None}, tmp_path / "m.rnrmap")

@@ -17,6 +17,7 @@ from recorders.progress import progress
 from workbench.rnrmap.camera import standardize
 from workbench.rnrmap.checkpoint import load_checkpoint, model_hash, shipped
 from workbench.rnrmap.gravity import GravityAlignment, session_alignment, world_points
+from workbench.truth_frame import fit_ground_truth
 from workbench.rnrmap.mapfile import OCC_FREE, OCC_OCCUPIED, RNRMap
 from workbench.rnrmap.model import RNRMapModel
 from workbench.rnrmap.registration import MapFrame, normalized
@@ -147,6 +148,7 @@ def build_map(config: BuildMapConfig) -> BuildMapResult:
             frames.append((rgb, depth, K, T))
             camera = camera or {"K": np.asarray(f.K).tolist(), "width": int(f.depth_m.shape[1]),
                                 "height": int(f.depth_m.shape[0])}
+        truth_fit = fit_ground_truth(reader, source)  # where the data set's truth lies in this map (scoring only)
     if not frames:
         raise UserInputError(config.session, f"no RGB-D frames with a {source!r} pose")
     alignment = session_alignment(frames, config.gravity, config.session)
@@ -160,7 +162,8 @@ def build_map(config: BuildMapConfig) -> BuildMapResult:
     rnr = RNRMap(normalized(S, N), N, frame, torch.from_numpy(occ), occ_origin, OCC_RESOLUTION_M, {
         "variant": model.config.variant, "model_sha256": model_hash(manifest), "model_config": model.config.to_json(),
         "pose_source": source, "session": str(config.session), "frames": len(frames), "every": config.every,
-        "gravity": alignment.to_dict(), "camera": camera, "session_path": str(Path(config.session).resolve())})
+        "gravity": alignment.to_dict(), "camera": camera, "session_path": str(Path(config.session).resolve()),
+        "ground_truth_fit": truth_fit})
     rnr.save(out)
     if config.rrd is not None:
         from recorders import rerun_bridge

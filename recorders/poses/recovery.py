@@ -212,8 +212,8 @@ def recover_poses(config: PoseRecoveryConfig) -> PoseRecoveryResult:
     if n and tracked < TRACKED_WARN_SHARE * n:
         warnings.append(f"only {tracked} of {n} frames were tracked by vision"
                         + (f" (the wheels pose {len(poses) - tracked} more)" if len(poses) > tracked else "")
-                        + ": too few ORB corners or too little depth (a 160x120 image has few corners; record at "
-                        "320x240 or more)")
+                        + ": too few ORB corners or too little depth (small images and plain walls have few corners; "
+                        "640x480 tracks best)")
     return PoseRecoveryResult(out, tum, config.method, n, tracked, lost, len(track.keyframes), len(track.loops),
                               len(track.relocalised), n / spent if spent > 0 else 0.0, extra, prior, check, warnings,
                               posed=len(poses))

@@ -31,6 +31,7 @@ from workbench.localization.method_names import DEFAULT_ODOM_NOISE, ENCODER_OF, 
 from workbench.localization.methods import (CorrelationArgmax, CorrelationFilter, LocNeRF,
                                             Observation, OdometryOnly, RenderOptimization, free_area_m2)
 from workbench.localization.particle_filter import particle_count
+from workbench.truth_frame import ground_truth_to_map
 from workbench.provenance import checkpoint_identity, machine
 from workbench.localization.pose2d import between, compose, planar_pose, wrap_angle
 from workbench.rnrmap.camera import standardize
@@ -98,7 +99,9 @@ def load_resources(config: LocalizeConfig) -> tuple[RNRMap, GravityAlignment, An
     return rnrmap, gravity, encoder, {"variant": variant, "encoder": str(enc_dir)}
 
 
-def read_replay(config: LocalizeConfig, gravity: GravityAlignment) -> Replay:
+def read_replay(config: LocalizeConfig, gravity: GravityAlignment, rnrmap: RNRMap | None = None) -> Replay:
+    """The replayed frames in the map's world. Ground truth is carried there by the fit the map stores when
+    it was built from recovered poses; a session replayed on its own map's pose source needs none."""
     with SessionReader(config.session) as reader:
         if not reader.topic_counts.get(topics.DEPTH, 0) or not reader.topic_counts.get(topics.COLOR, 0):
             raise UserInputError(config.session, "has no depth (or no colour) frames: the localizers need RGB-D")
@@ -111,11 +114,14 @@ def read_replay(config: LocalizeConfig, gravity: GravityAlignment) -> Replay:
         if has_odom and mount is None:
             raise UserInputError(config.session, "has /odom but no camera mount (/tf_static): odometry cannot be "
                                  "moved to the camera (`rnrnav merge --mount`)")
+        to_map = gravity.T
+        if rnrmap is not None and source == topics.GROUND_TRUTH_SOURCE:
+            to_map = ground_truth_to_map(rnrmap.info, config.map)
         obs, stamps, truth, odom = [], [], [], []
         frames = reader.frames(FrameConfig(pose_source=source, require_pose=True, every=config.every))
         for f in progress(frames, None, "read", config.progress):
             rgb, depth, K = standardize(f.color, f.depth_m, f.K)
-            T = gravity.apply(f.T_world_camera)
+            T = to_map @ f.T_world_camera
             obs.append(Observation(torch.from_numpy(np.ascontiguousarray(rgb.transpose(2, 0, 1)))[None].float() / 255.0,
                                    torch.from_numpy(depth)[None], torch.from_numpy(K).float()[None], T))
             stamps.append(int(f.stamp_ns))
@@ -226,7 +232,7 @@ def _localize(config: LocalizeConfig) -> dict[str, Any]:
     if config.every < 1:
         raise UserInputError(None, "--every must be at least 1")
     rnrmap, gravity, encoder, described = load_resources(config)
-    replay = read_replay(config, gravity)
+    replay = read_replay(config, gravity, rnrmap)
     rng = np.random.default_rng(config.seed)
     torch.manual_seed(config.seed)
     method = make_method(config, rnrmap, encoder, rng)
