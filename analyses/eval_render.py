@@ -19,6 +19,7 @@ import numpy as np
 import torch
 
 from analyses import render_baselines as baselines
+from analyses.batch import BatchConfig
 from analyses.image_metrics import ImageMetrics
 from analyses.render_report import summary_details, table_markdown, write_grid_png, write_metrics_json
 from recorders.errors import UserInputError
@@ -115,9 +116,9 @@ def eval_render(config: EvalRenderConfig) -> EvalRenderResult:
              "render_s_per_frame": timings, "machine": machine(),
              "checkpoint_sha256": {v: checkpoint_identity(config.checkpoints.get(v, shipped(v)))["sha256"]
                                    for v in config.variants}}
-    write_metrics_json(out / "metrics.json", results, frames_count, extra)
     (out / "table.md").write_text(table_markdown(results, frames_count, baselines=base_results) + "\n")
     write_grid_png(out / "renders.png", [frames[i][0] for i in grid_idx], renders)
+    write_metrics_json(out / "metrics.json", results, frames_count, extra)  # last: the run is finished
     return EvalRenderResult(out, json.loads((out / "metrics.json").read_text()), time.perf_counter() - t0)
 
 
@@ -149,3 +150,34 @@ def _baselines(frames: list[tuple], seen: list[int], splits: dict[str, list[int]
             summary = scores[name].summary()
             out[name][split] = {k: summary.get(k) for k in ("psnr", "ssim", "lpips")}
     return out
+
+
+def eval_render_sessions(config: EvalRenderConfig, sessions: list[Path], batch: BatchConfig) -> dict[str, Any]:
+    """eval-render of each session into OUT/<session>/ (one task each, on the batch engine), then the Table I
+    analog over them (mean ± std) in OUT/table.md and OUT/eval_render.json; a failed session is listed by
+    name and the others finish."""
+    from dataclasses import replace
+
+    from analyses.batch import Task, run_tasks
+    from analyses.report_tables import markdown, render_rows, table_i
+    from analyses.run_loading import Run
+
+    stems = [Path(s).stem for s in sessions]
+    if len(set(stems)) != len(stems):
+        raise UserInputError(None, "two sessions share a file name; each gets OUT/<name>/: rename one")
+    out = Path(config.out)
+    tasks = [Task(stem, "analyses.eval_render:eval_render",
+                  {"config": replace(config, session=Path(s), out=out / stem, progress=False)})
+             for s, stem in zip(sessions, stems)]
+    outcomes = run_tasks(tasks, batch)
+    runs = [Run("eval-render", o.value.out, o.value.metrics) for o in outcomes if o.ok]
+    failed = [f"{o.name}: {o.error}" for o in outcomes if not o.ok]
+    table = table_i(render_rows(runs))
+    lines = ["# Table I analog over sessions", "", f"{len(runs)} session(s): {', '.join(r.label for r in runs) or 'none'}."
+             " Mean ± standard deviation over sessions; the baselines measured in the same runs.", "", markdown(table)]
+    lines += ["", "## Failed sessions", ""] + [f"- {f}" for f in failed] if failed else []
+    (out / "table.md").write_text("\n".join(lines) + "\n")
+    summary = {"sessions": [str(s) for s in sessions], "finished": [str(r.path) for r in runs], "failed": failed,
+               "table_i": table.to_dict(orient="records")}
+    (out / "eval_render.json").write_text(json.dumps(summary, indent=2) + "\n")
+    return summary

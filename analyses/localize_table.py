@@ -11,14 +11,15 @@ Renderer-in-the-loop methods (locnerf, optim) cost seconds per frame, so they se
 from __future__ import annotations
 
 import json
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+from analyses.batch import BatchConfig, Task, run_tasks
 from recorders.errors import UserInputError, require_file
 from workbench.localization.method_names import ENCODER_OF, METHODS
-from workbench.localization.replay import LocalizeConfig, localize
-from workbench.mapping import BuildMapConfig, build_map
+from workbench.localization.replay import LocalizeConfig
+from workbench.mapping import BuildMapConfig
 from workbench.rnrmap.checkpoint import shipped
 
 MAP_EVERY = 10  # a uniform 10 % of the frames, as in the paper's protocol
@@ -48,6 +49,7 @@ class TableConfig:
     force: bool = False
     kidnap_at: float | None = None
     progress: bool = False
+    batch: BatchConfig = field(default_factory=BatchConfig)  # serial, local workers or Ray
 
 
 def _pairs(config: TableConfig) -> list[tuple[str, Path, Path]]:
@@ -66,37 +68,55 @@ def _pairs(config: TableConfig) -> list[tuple[str, Path, Path]]:
 
 
 def localize_table(config: TableConfig) -> dict[str, Any]:
+    """Maps first (one task per session and encoder), then one localize task per session and method, on the
+    batch engine; a session whose map or run fails is listed by name with its error and the rest finish."""
     unknown = set(config.methods) - set(METHODS)
     if unknown:
         raise UserInputError(None, f"unknown methods {', '.join(sorted(unknown))}")
     out = Path(config.out)
     (out / "maps").mkdir(parents=True, exist_ok=True)
-    runs: list[dict[str, Any]] = []
-    for label, map_session, session in _pairs(config):
-        maps = {}
+    pairs = _pairs(config)
+    map_tasks, map_paths = [], {}
+    for label, map_session, _ in pairs:
         for variant in ("rnrmap", "rnrmap++"):
             path = out / "maps" / f"{map_session.stem}_{variant.replace('+', 'p')}.rnrmap"
+            map_paths[(label, variant)] = path
             if not path.exists() or config.force:
-                build_map(BuildMapConfig(map_session, path, shipped(variant), every=MAP_EVERY, overwrite=True))
-            maps[variant] = path
-        jobs = [(m, m, None) for m in config.methods]
+                map_tasks.append(Task(f"{label} {variant} map", "workbench.mapping:build_map", {"config": BuildMapConfig(
+                    map_session, path, shipped(variant), every=MAP_EVERY, overwrite=True)}))
+    failed_maps = {o.name.rsplit(" ", 2)[0]: o.error for o in run_tasks(map_tasks, config.batch) if not o.ok}
+    jobs: list[tuple[str, str, Task | None, dict[str, Any] | None]] = []  # label, name, task or finished metrics
+    for label, _, session in pairs:
+        runs_of = [(m, m, None) for m in config.methods]
         if config.kidnap_at is not None:
-            jobs.append(("rnrmap++-pf", "rnrmap++-pf-kidnap", config.kidnap_at))
-        for method, name, kidnap in jobs:
+            runs_of.append(("rnrmap++-pf", "rnrmap++-pf-kidnap", config.kidnap_at))
+        for method, name, kidnap in runs_of:
             run_dir = out / "runs" / label / name
-            if (run_dir / "metrics.json").exists() and not config.force:
-                metrics = json.loads((run_dir / "metrics.json").read_text())
+            if label in failed_maps:
+                jobs.append((label, name, None, {"error": f"its map failed: {failed_maps[label]}"}))
+            elif (run_dir / "metrics.json").exists() and not config.force:
+                jobs.append((label, name, None, json.loads((run_dir / "metrics.json").read_text())))
             else:
                 every = config.every * (config.render_every if method in RENDER_METHODS else 1)
                 max_frames = None if config.max_frames is None else max(2, config.max_frames // (every // config.every))
-                metrics = localize(LocalizeConfig(session, maps[ENCODER_OF.get(method, "rnrmap++")], run_dir, method,
-                                                  every, seed=config.seed, max_frames=max_frames, kidnap_at=kidnap,
-                                                  overwrite=True, progress=config.progress))
-            runs.append({"label": label, "name": name, **metrics})
+                cfg = LocalizeConfig(session, map_paths[(label, ENCODER_OF.get(method, "rnrmap++"))], run_dir, method,
+                                     every, seed=config.seed, max_frames=max_frames, kidnap_at=kidnap, overwrite=True,
+                                     progress=config.progress and config.batch.workers == 1 and config.batch.ray is None)
+                jobs.append((label, name, Task(f"{label} {name}", "workbench.localization.replay:localize",
+                                               {"config": cfg}), None))
+    outcomes = iter(run_tasks([t for _, _, t, _ in jobs if t is not None], config.batch))
+    runs: list[dict[str, Any]] = []
+    for label, name, task, done in jobs:
+        if task is not None:
+            o = next(outcomes)
+            done = o.value if o.ok else {"error": o.error}
+        runs.append({"label": label, "name": name, **done})
     md = out / "localize_table.md"
     md.write_text(markdown(runs, config))
     (out / "localize_table.json").write_text(json.dumps({"protocol": config.protocol, "runs": runs}, indent=2) + "\n")
-    return {"markdown": str(md), "runs": [{k: r[k] for k in ("label", "name", "e_dist_m", "e_ori_deg", "rr")} for r in runs]}
+    return {"markdown": str(md), "failed": [f"{r['label']} {r['name']}: {r['error']}" for r in runs if "error" in r],
+            "runs": [{k: r.get(k) for k in ("label", "name", "e_dist_m", "e_ori_deg", "rr", "error") if k in r}
+                     for r in runs]}
 
 
 def markdown(runs: list[dict[str, Any]], config: TableConfig) -> str:
@@ -106,10 +126,14 @@ def markdown(runs: list[dict[str, Any]], config: TableConfig) -> str:
              "from the true first pose).", ""]
     for label in dict.fromkeys(r["label"] for r in runs):
         rows = [r for r in runs if r["label"] == label]
-        lines += [f"## {label}", "", f"odometry: {rows[0]['odometry']}", "",
+        odometry = next((r["odometry"] for r in rows if "odometry" in r), "n/a")
+        lines += [f"## {label}", "", f"odometry: {odometry}", "",
                   "| method | frames | e_dist (m) | e_ori (deg) | RR (%) | step ms (median / p95) | start | paper e_dist / e_ori / RR |",
                   "|---|---|---|---|---|---|---|---|"]
         for r in rows:
+            if "error" in r:
+                lines.append(f"| {r['name']} | **failed**: {r['error']} | | | | | | |")
+                continue
             name, *paper = PAPER_TABLE_II[r["method"]]
             paper_txt = "—" if paper[0] is None else f"{paper[0]:.3f} / {paper[1]:.1f} / {paper[2]:.1f}"
             if r["name"].endswith("-kidnap"):

@@ -22,6 +22,8 @@ def render_rows(runs: list[Run]) -> pd.DataFrame:
     for run in runs:
         for group, is_base in (("variants", False), ("baselines", True)):
             for method, splits in run.metrics.get(group, {}).items():
+                if all(v is None for figures in splits.values() for v in figures.values()):
+                    continue  # a variant the run did not evaluate (eval-render keeps every key, null)
                 for split, figures in splits.items():
                     for metric in ("psnr", "ssim", "lpips"):
                         v = figures.get(metric)

@@ -33,3 +33,20 @@ def positive_number(what: str) -> Callable[[str], float]:
             raise argparse.ArgumentTypeError(f"must be {what} > 0, got {text!r}")
         return value
     return parse
+
+
+def add_batch_arguments(p: argparse.ArgumentParser) -> None:
+    """--workers / --ray / --threads: how a command that takes many sessions spreads its tasks."""
+    p.add_argument("--workers", type=int, default=1,
+                   help="local processes the per-session tasks are split across (1: one after another here)")
+    p.add_argument("--ray", metavar="ADDRESS",
+                   help="run the tasks on a Ray cluster at ADDRESS ('auto': a local Ray of this machine's CPUs)")
+    p.add_argument("--threads", type=int, help="torch threads per task (default: the CPUs shared among the workers)")
+
+
+def batch_config(args: argparse.Namespace):
+    from analyses.batch import BatchConfig
+
+    if args.workers < 1:
+        raise UserInputError(None, f"--workers must be at least 1, got {args.workers}")
+    return BatchConfig(args.workers, args.ray, args.threads)

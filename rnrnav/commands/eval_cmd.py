@@ -3,9 +3,11 @@
 from __future__ import annotations
 
 import argparse
+import sys
 from pathlib import Path
 
-from rnrnav.output import print_json
+from rnrnav.arguments import add_batch_arguments, batch_config
+from rnrnav.output import print_json, print_result
 from workbench.rnrmap.config import VARIANTS
 
 
@@ -14,7 +16,8 @@ def register(sub: argparse._SubParsersAction) -> None:
                        description="The paper's rendering protocol on a session: a map from a uniform 10 % of the "
                        "frames, every variant and the mean-colour and nearest-seen baselines rendered at Seen and "
                        "Full frames.", formatter_class=argparse.ArgumentDefaultsHelpFormatter)
-    e.add_argument("session", type=Path)
+    e.add_argument("sessions", nargs="+", type=Path, metavar="session",
+                   help="one session (OUT is its run), or several (each in OUT/<name>/, the table over them in OUT)")
     e.add_argument("--out", type=Path, required=True, help="folder for metrics.json, table.md, renders.png")
     e.add_argument("--variants", nargs="+", default=list(VARIANTS), help="default: all four")
     e.add_argument("--checkpoint", action="append", default=[], metavar="VARIANT=DIR",
@@ -23,6 +26,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     e.add_argument("--pose-source", default="auto", help="ground_truth, a recovered source, or auto")
     e.add_argument("--gravity", choices=("auto", "keep"), default="auto",
                    help="auto: find up and the floor from the data; keep: the poses are already z-up, floor at 0")
+    add_batch_arguments(e)
     e.add_argument("--json", action="store_true", help="print metrics.json instead of the table")
     e.set_defaults(run=run)
 
@@ -37,9 +41,17 @@ def run(args: argparse.Namespace) -> int:
             raise UserInputError(None, f"--checkpoint needs VARIANT=DIR, got {item!r}")
         k, v = item.split("=", 1)
         checkpoints[k] = Path(v)
-    result = eval_render(EvalRenderConfig(args.session, args.out, tuple(args.variants), checkpoints,
-                                          max_frames=args.max_frames, pose_source=args.pose_source,
-                                          gravity=args.gravity, progress=not args.json))
+    config = EvalRenderConfig(args.sessions[0], args.out, tuple(args.variants), checkpoints, max_frames=args.max_frames,
+                              pose_source=args.pose_source, gravity=args.gravity, progress=not args.json)
+    if len(args.sessions) > 1:
+        from analyses.eval_render import eval_render_sessions
+
+        summary = eval_render_sessions(config, list(args.sessions), batch_config(args))
+        print_result(args.json, summary, lambda: (args.out / "table.md").read_text())
+        for failure in summary["failed"]:
+            print(f"rnrnav eval-render: failed: {failure}", file=sys.stderr)
+        return 2 if summary["failed"] else 0
+    result = eval_render(config)
     if args.json:
         print_json(result.metrics)
         return 0

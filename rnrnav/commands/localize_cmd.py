@@ -3,8 +3,10 @@
 from __future__ import annotations
 
 import argparse
+import sys
 from pathlib import Path
 
+from rnrnav.arguments import add_batch_arguments, batch_config
 from rnrnav.output import print_result
 
 
@@ -55,6 +57,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     t.add_argument("--seed", type=int, default=0)
     t.add_argument("--kidnap-at", type=float, metavar="T", help="also run rnrmap++-pf kidnapped T seconds in")
     t.add_argument("--force", action="store_true", help="redo runs that already have metrics.json")
+    add_batch_arguments(t)
     t.add_argument("--json", action="store_true")
     t.set_defaults(run=run_table)
 
@@ -87,6 +90,8 @@ def run_table(args: argparse.Namespace) -> int:
 
     result = localize_table(TableConfig(tuple(args.sessions), args.out, args.protocol, tuple(args.methods), args.every,
                                         args.render_every, args.max_frames, args.seed, args.force, args.kidnap_at,
-                                        progress=not args.json))
+                                        progress=not args.json, batch=batch_config(args)))
     print_result(args.json, result, lambda: f"wrote {result['markdown']} ({len(result['runs'])} runs)")
-    return 0
+    for failure in result["failed"]:  # the table lists them too; the other sessions finished
+        print(f"rnrnav localize-table: failed: {failure}", file=sys.stderr)
+    return 2 if result["failed"] else 0
