@@ -3,48 +3,26 @@
 from __future__ import annotations
 
 import numpy as np
+from scipy.spatial.transform import Rotation  # quaternions and slerp: scipy's, not ours
 
 
 def quat_to_matrix(q_xyzw: np.ndarray) -> np.ndarray:
-    """(..., 4) unit quaternions (x, y, z, w) -> (..., 3, 3) rotation matrices; normalises first."""
+    """(..., 4) quaternions (x, y, z, w) -> (..., 3, 3) rotation matrices; normalises first (scipy)."""
     q = np.asarray(q_xyzw, dtype=np.float64)
-    q = q / np.linalg.norm(q, axis=-1, keepdims=True)
-    x, y, z, w = np.moveaxis(q, -1, 0)
-    r = np.empty(q.shape[:-1] + (3, 3))
-    r[..., 0, 0] = 1 - 2 * (y * y + z * z)
-    r[..., 0, 1] = 2 * (x * y - z * w)
-    r[..., 0, 2] = 2 * (x * z + y * w)
-    r[..., 1, 0] = 2 * (x * y + z * w)
-    r[..., 1, 1] = 1 - 2 * (x * x + z * z)
-    r[..., 1, 2] = 2 * (y * z - x * w)
-    r[..., 2, 0] = 2 * (x * z - y * w)
-    r[..., 2, 1] = 2 * (y * z + x * w)
-    r[..., 2, 2] = 1 - 2 * (x * x + y * y)
-    return r
+    return Rotation.from_quat(q.reshape(-1, 4)).as_matrix().reshape(q.shape[:-1] + (3, 3))
 
 
 def matrix_to_quat(r: np.ndarray) -> np.ndarray:
-    """(..., 3, 3) rotation matrices -> (..., 4) quaternions (x, y, z, w) with w >= 0."""
+    """(..., 3, 3) rotation matrices -> (..., 4) unit quaternions (x, y, z, w) with w >= 0 (scipy)."""
     r = np.asarray(r, dtype=np.float64)
-    m = r.reshape(-1, 3, 3)
-    out = np.empty((m.shape[0], 4))
-    for i, a in enumerate(m):  # Shepperd's method: pick the largest diagonal term for stability
-        tr = np.trace(a)
-        if tr > 0:
-            s = 2.0 * np.sqrt(tr + 1.0)
-            out[i] = [(a[2, 1] - a[1, 2]) / s, (a[0, 2] - a[2, 0]) / s, (a[1, 0] - a[0, 1]) / s, 0.25 * s]
-        elif a[0, 0] > a[1, 1] and a[0, 0] > a[2, 2]:
-            s = 2.0 * np.sqrt(1.0 + a[0, 0] - a[1, 1] - a[2, 2])
-            out[i] = [0.25 * s, (a[0, 1] + a[1, 0]) / s, (a[0, 2] + a[2, 0]) / s, (a[2, 1] - a[1, 2]) / s]
-        elif a[1, 1] > a[2, 2]:
-            s = 2.0 * np.sqrt(1.0 + a[1, 1] - a[0, 0] - a[2, 2])
-            out[i] = [(a[0, 1] + a[1, 0]) / s, 0.25 * s, (a[1, 2] + a[2, 1]) / s, (a[0, 2] - a[2, 0]) / s]
-        else:
-            s = 2.0 * np.sqrt(1.0 + a[2, 2] - a[0, 0] - a[1, 1])
-            out[i] = [(a[0, 2] + a[2, 0]) / s, (a[1, 2] + a[2, 1]) / s, 0.25 * s, (a[1, 0] - a[0, 1]) / s]
-    out[out[:, 3] < 0] *= -1
-    out /= np.linalg.norm(out, axis=1, keepdims=True)
-    return out.reshape(r.shape[:-2] + (4,))
+    q = Rotation.from_matrix(r.reshape(-1, 3, 3)).as_quat(canonical=True)
+    return q.reshape(r.shape[:-2] + (4,))
+
+
+def slerp(R0: np.ndarray, R1: np.ndarray, alpha: np.ndarray) -> np.ndarray:
+    """(N, 3, 3) rotations part `alpha` (N,) of the shortest way from R0 to R1."""
+    a, b = Rotation.from_matrix(R0), Rotation.from_matrix(R1)
+    return (a * Rotation.from_rotvec((a.inv() * b).as_rotvec() * np.asarray(alpha, float)[:, None])).as_matrix()
 
 
 def pose_matrix(translation: np.ndarray, q_xyzw: np.ndarray) -> np.ndarray:

@@ -58,24 +58,23 @@ class Trajectory:
         span = (self.stamps_ns[hi] - self.stamps_ns[lo]).astype(np.float64)
         alpha = np.where(bracketed & (span > 0), (stamps_ns - self.stamps_ns[lo]) / np.where(span > 0, span, 1), 0.0)
         nearest = np.where(d_lo <= d_hi, lo, hi)
-        for i in np.flatnonzero(valid):
-            if bracketed[i]:
-                out[i] = interpolate(self.poses[lo[i]], self.poses[hi[i]], float(alpha[i]))
-            else:
-                out[i] = self.poses[nearest[i]]
+        near = valid & ~bracketed
+        out[near] = self.poses[nearest[near]]
+        between = valid & bracketed
+        if between.any():
+            out[between] = interpolate_many(self.poses[lo[between]], self.poses[hi[between]], alpha[between])
         return out, valid
 
 
+def interpolate_many(T0: np.ndarray, T1: np.ndarray, alpha: np.ndarray) -> np.ndarray:
+    """(N, 4, 4) poses part `alpha` (N,) of the way from T0 to T1: linear in translation, slerp in rotation."""
+    alpha = np.asarray(alpha, dtype=np.float64)
+    out = np.tile(np.eye(4), (len(alpha), 1, 1))
+    out[:, :3, :3] = geometry.slerp(T0[:, :3, :3], T1[:, :3, :3], alpha)
+    out[:, :3, 3] = T0[:, :3, 3] + alpha[:, None] * (T1[:, :3, 3] - T0[:, :3, 3])
+    return out
+
+
 def interpolate(T0: np.ndarray, T1: np.ndarray, alpha: float) -> np.ndarray:
-    """Linear in translation, slerp in rotation; alpha in [0, 1]."""
-    t0, q0 = geometry.split_pose(T0)
-    t1, q1 = geometry.split_pose(T1)
-    if np.dot(q0, q1) < 0:
-        q1 = -q1
-    dot = float(np.clip(np.dot(q0, q1), -1.0, 1.0))
-    if dot > 0.9995:
-        q = q0 + alpha * (q1 - q0)
-    else:
-        theta = np.arccos(dot)
-        q = (np.sin((1 - alpha) * theta) * q0 + np.sin(alpha * theta) * q1) / np.sin(theta)
-    return geometry.pose_matrix(t0 + alpha * (t1 - t0), q)
+    """One pose part `alpha` in [0, 1] of the way from T0 to T1."""
+    return interpolate_many(np.asarray(T0, float)[None], np.asarray(T1, float)[None], np.array([alpha]))[0]
