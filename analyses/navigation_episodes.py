@@ -83,6 +83,8 @@ class NavigateConfig:
     rrd: bool = True
     force: bool = False
     progress: bool = False
+    rrd_path: Path | None = None  # None: RUN/navigate.rrd
+    connect: str | None = None  # also stream to the Rerun viewer at this address
 
 
 def viewpoints(world: World) -> list[tuple[str, tuple[float, float, float]]]:
@@ -252,11 +254,14 @@ def _navigate_world(config: NavigateConfig) -> dict[str, Any]:
     kinect = KinectConfig(width=NAV_RESOLUTION[0], height=NAV_RESOLUTION[1])
     nav = NavigationConfig(max_steps=config.max_steps)
     rec = None
+    rrd = Path(config.rrd_path) if config.rrd_path else out / "navigate.rrd"
     if config.rrd:
         from recorders import rerun_bridge
+        from workbench import rerun_views
 
-        rec = rerun_bridge.open_recording(out / "navigate.rrd.partial", f"navigate {config.method} {config.world}")
-        rerun_bridge.log_navigation_grid(rec, grid.occupied, grid.origin_xy, grid.resolution_m)
+        rec = rerun_bridge.open_recording(rrd.with_name(rrd.name + ".partial"), f"navigate {config.method} {config.world}",
+                                          rerun_views.navigation_blueprint(), config.connect)
+        rerun_views.log_navigation_grid(rec, grid.occupied, grid.origin_xy, grid.resolution_m)
     rows, loc_ms, global_index = [], [], 0
     t_run = time.perf_counter()
     for k, (i, j) in enumerate(progress(pairs, len(pairs), f"navigate {config.method}", config.progress)):
@@ -288,7 +293,7 @@ def _navigate_world(config: NavigateConfig) -> dict[str, Any]:
             tb = base_of(planar_pose((to_map @ sim.jackal.T_world_camera())), offset)  # after the action
             truth_base.append(tb)
             if rec is not None:
-                rerun_bridge.log_navigation_step(rec, k, sim.stamp_ns, global_index, step.base, tb, goal_true, goal_est,
+                rerun_views.log_navigation_step(rec, k, sim.stamp_ns, global_index, step.base, tb, goal_true, goal_est,
                                                  step.path, step.action.value)
             global_index += 1
             return sim.jackal.collisions == 0  # a collision ends the episode
@@ -317,7 +322,7 @@ def _navigate_world(config: NavigateConfig) -> dict[str, Any]:
     wall_s = time.perf_counter() - t_run
     if rec is not None:
         rerun_bridge.close(rec)
-        (out / "navigate.rrd.partial").replace(out / "navigate.rrd")
+        rrd.with_name(rrd.name + ".partial").replace(rrd)
     write_episodes_csv(out / "episodes.csv", rows)
     metrics = summarize(config, rows, loc_ms, wall_s)
     tmp = out / "metrics.json.partial"

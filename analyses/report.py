@@ -89,6 +89,7 @@ def _sections(runs: list[Run]) -> tuple[list[_Section], dict[str, Any]]:
         t1 = tables.table_i(df)
         per = df[df["metric"] == "psnr"].pivot_table(index=["session", "split"], columns="method", values="value")
         per = per[[m for m in plots.VARIANT_LABELS if m in per.columns]].round(2).reset_index()
+        per.columns.name = None  # the pivot's "method" label is not a column
         figs = [f for f in [plots.psnr_figure(df)] if f]
         for r in by_kind["eval-render"]:
             f = plots.existing_image(r.path / "renders.png", f"renders_{plots._slug(r.label)}.png",

@@ -29,6 +29,7 @@ class ViewConfig:
     every: int = 1
     pose_source: str = "auto"
     overwrite: bool = False
+    connect: str | None = None  # also stream to the Rerun viewer at this address
 
 
 @dataclass
@@ -51,7 +52,7 @@ def view_session(config: ViewConfig) -> ViewResult:
         has_images = topics.COLOR in reader.topic_types and topics.DEPTH in reader.topic_types
         assoc = reader.associate(FrameConfig(pose_source=config.pose_source, every=config.every)) if has_images else None
         infos = reader.camera_infos()
-        rec = rerun_bridge.open_recording(tmp, f"{config.session.name}")
+        rec = rerun_bridge.open_recording(tmp, f"{config.session.name}", connect=config.connect)
         trajectories = {s: reader.trajectory(s) for s in reader.pose_sources()}
         alignments = display_alignments(trajectories)
         for name, traj in trajectories.items():

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import math
+from pathlib import Path
 from typing import Callable
 
 from recorders.errors import UserInputError
@@ -50,3 +51,25 @@ def batch_config(args: argparse.Namespace):
     if args.workers < 1:
         raise UserInputError(None, f"--workers must be at least 1, got {args.workers}")
     return BatchConfig(args.workers, args.ray, args.threads)
+
+
+def add_rerun_arguments(p: argparse.ArgumentParser, rrd_help: str, with_rrd: bool = True) -> None:
+    """--rrd PATH / --serve / --connect ADDR: the same three on every command that logs to Rerun."""
+    if with_rrd:
+        p.add_argument("--rrd", type=Path, help=rrd_help)
+    p.add_argument("--serve", action="store_true",
+                   help="when done, serve the recording to a browser (Rerun's web viewer on 127.0.0.1) until Ctrl-C")
+    p.add_argument("--web-port", type=int, default=9090, help="the web viewer's port with --serve")
+    p.add_argument("--grpc-port", type=int, default=9876, help="the recording's gRPC port with --serve")
+    p.add_argument("--connect", metavar="ADDR",
+                   help="also stream to a running Rerun viewer, e.g. rerun+http://127.0.0.1:9876/proxy")
+
+
+def serve_if_asked(args: argparse.Namespace, rrd: Path | None) -> None:
+    """--serve: the written recording to the local web viewer (blocks until Ctrl-C)."""
+    if getattr(args, "serve", False):
+        if rrd is None or not Path(rrd).exists():
+            raise UserInputError(rrd, "--serve has no recording to serve (was it turned off?)")
+        from recorders.view import serve_rrd
+
+        serve_rrd(Path(rrd), args.web_port, args.grpc_port)

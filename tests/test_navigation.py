@@ -171,7 +171,15 @@ def test_navigate_runs_an_episode_records_it_and_the_table_reads_it(lab_survey, 
     assert len(rows) == 1 and rows[0]["start"] == "bookshelf" and rows[0]["goal"] == "poster_teddy"
     assert (rows[0]["success"] == "True") == (rows[0]["cause"] == "")
     assert 0 < int(rows[0]["steps"]) <= 12 and m["loc_ms_median"] > 0
-    assert (run / "episodes" / "00.png").stat().st_size > 0 and (run / "navigate.rrd").stat().st_size > 0
+    assert (run / "episodes" / "00.png").stat().st_size > 0
+    from recorders import rerun_layout as L
+    from tests.test_rerun_views import entities, views
+
+    logged = entities(run / "navigate.rrd")
+    ep = f"/{L.NAVIGATION}/{L.episode(0)}"
+    assert logged[f"/{L.NAVIGATION}/blocked"] == 1 and logged[f"{ep}/estimate"] == logged[f"{ep}/ground_truth"] > 0
+    assert logged[f"/{L.NAVIGATION_LOG}/{L.episode(0)}/action"] == int(rows[0]["steps"])
+    assert {("3D", L.NAVIGATION), ("TextLog", L.NAVIGATION_LOG)} <= views(run / "navigate.rrd")
     # the episode is a session of its own: `rnrnav localize` replays it against the run's map, with its /odom
     code, out, err = cli("localize", run / "episodes" / "00.mcap", "--map", run / "maps" / "rnrmappp.rnrmap",
                          "--method", "odometry", "--out", tmp_path / "replay", "--json")

@@ -37,6 +37,7 @@ class BuildMapConfig:
     overwrite: bool = False
     gravity: str = "auto"  # "auto": estimate the z-up, floor-at-0 world; "keep": the pose source is that already
     progress: bool = False
+    connect: str | None = None  # also stream the map view to the Rerun viewer at this address
 
 
 @dataclass
@@ -167,10 +168,11 @@ def build_map(config: BuildMapConfig) -> BuildMapResult:
     rnr.save(out)
     if config.rrd is not None:
         from recorders import rerun_bridge
+        from workbench import rerun_views
 
-        rec = rerun_bridge.open_recording(config.rrd, f"map {out.name}")
-        rerun_bridge.log_map(rec, pca_rgb(rnr.M, rnr.N), rnr.N.numpy(), occ, frame.grid.cell_m,
-                             (frame.origin_x, frame.origin_y), OCC_RESOLUTION_M)
+        rec = rerun_bridge.open_recording(config.rrd, f"map {out.name}", rerun_views.map_blueprint(), config.connect)
+        rerun_views.log_map(rec, pca_rgb(rnr.M, rnr.N), rnr.N.numpy(), occ, frame.grid.cell_m,
+                            (frame.origin_x, frame.origin_y), OCC_RESOLUTION_M)
         rerun_bridge.log_trajectory(rec, source, np.array(cams))
         rerun_bridge.close(rec)
     return BuildMapResult(out, len(frames), int((N > 0).sum()), time.perf_counter() - t0, 1000 * spent / len(frames),

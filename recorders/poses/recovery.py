@@ -49,6 +49,7 @@ class PoseRecoveryConfig:
     overwrite: bool = False
     rrd: Path | None = None  # log the recovered trajectory, its keyframes and the ground truth
     progress: bool = False
+    connect: str | None = None  # also stream that log to the Rerun viewer at this address
 
 
 @dataclass
@@ -132,10 +133,10 @@ def run_orb(reader: SessionReader, config: PoseRecoveryConfig,
 
 
 def _log(rrd: Path, method: str, stamps: list[int], poses: dict[int, np.ndarray], keyframes: list[int],
-         reference: dict) -> None:
+         reference: dict, connect: str | None = None) -> None:
     from recorders import rerun_bridge
 
-    rec = rerun_bridge.open_recording(rrd, f"poses {method}")
+    rec = rerun_bridge.open_recording(rrd, f"poses {method}", connect=connect)
     ordered = sorted(poses)
     if ordered:
         T = np.eye(4)
@@ -198,7 +199,7 @@ def recover_poses(config: PoseRecoveryConfig) -> PoseRecoveryResult:
             poses, extra = refine_with_colmap(reader, stamps, poses)
         reference = {s: reader.trajectory(s) for s in reader.pose_sources() if s == "ground_truth"}
     if config.rrd is not None:
-        _log(config.rrd, config.method, stamps, poses, track.keyframes, reference)
+        _log(config.rrd, config.method, stamps, poses, track.keyframes, reference, config.connect)
     samples = [PoseSample(stamps[i], config.method, T) for i, T in poses.items()]
     tracked = sum(1 for q in quality.values() if q == "tracked")
     stats = {"method": config.method, "tracked": str(tracked), "posed": str(len(poses)), "frames": str(n),

@@ -6,7 +6,7 @@ import argparse
 import sys
 from pathlib import Path
 
-from rnrnav.arguments import add_batch_arguments, batch_config
+from rnrnav.arguments import add_batch_arguments, add_rerun_arguments, batch_config, serve_if_asked
 from rnrnav.output import print_result
 
 
@@ -37,6 +37,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--pose-source", default="auto", help="what the estimate is scored against")
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--no-rrd", action="store_true", help="do not write localize.rrd")
+    add_rerun_arguments(p, "write the replay's recording here instead of RUN/localize.rrd")
     p.add_argument("--force", action="store_true", help="overwrite an earlier run in --out")
     p.add_argument("--json", action="store_true", help="print metrics.json")
     p.set_defaults(run=run)
@@ -68,7 +69,7 @@ def run(args: argparse.Namespace) -> int:
     m = localize(LocalizeConfig(args.session, args.map, args.out, args.method, args.every, args.localizer, args.encoder,
                                 args.odom_noise, args.seed, tuple(args.start) if args.start else None, args.kidnap_at,
                                 args.angles, args.max_frames, args.pose_source, not args.no_rrd, args.force,
-                                progress=not args.json))
+                                progress=not args.json, rrd_path=args.rrd, connect=args.connect))
 
     def text() -> str:
         line = (f"{m['method']} on {Path(m['session']).name}: {m['frames']} frames, position error {m['e_dist_m']:.3f} m, "
@@ -82,6 +83,7 @@ def run(args: argparse.Namespace) -> int:
         return line
 
     print_result(args.json, m, text)
+    serve_if_asked(args, None if args.no_rrd else (args.rrd or args.out / "localize.rrd"))
     return 0
 
 

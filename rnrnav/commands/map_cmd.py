@@ -7,7 +7,7 @@ import sys
 from pathlib import Path
 
 from recorders.errors import UserInputError, require_file
-from rnrnav.arguments import parse_intrinsics
+from rnrnav.arguments import add_rerun_arguments, parse_intrinsics, serve_if_asked
 from rnrnav.output import print_result
 
 MAX_SIDE_PX = 4096
@@ -38,7 +38,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     b.add_argument("--pose-source", default="auto", help="ground_truth, a recovered source, or auto")
     b.add_argument("--gravity", choices=("auto", "keep"), default="auto",
                    help="auto: find up and the floor from the data; keep: the poses are already z-up, floor at 0")
-    b.add_argument("--rrd", type=Path, help="also log the map (PCA of M, N, occupancy, trajectory) to this .rrd")
+    add_rerun_arguments(b, "also log the map (PCA of M, N, occupancy, trajectory) to this .rrd")
     b.add_argument("--force", action="store_true", help="overwrite an existing map")
     b.add_argument("--json", action="store_true", help="print the result as JSON")
     b.set_defaults(run=run_build)
@@ -64,14 +64,16 @@ def register(sub: argparse._SubParsersAction) -> None:
 def run_build(args: argparse.Namespace) -> int:
     from workbench.mapping import BuildMapConfig, build_map
 
-    result = build_map(BuildMapConfig(args.session, args.out, args.model, args.every, args.pose_source, args.rrd,
-                                      args.force, gravity=args.gravity, progress=not args.json))
+    rrd = args.rrd or (args.out.with_suffix(".rrd") if args.serve or args.connect else None)
+    result = build_map(BuildMapConfig(args.session, args.out, args.model, args.every, args.pose_source, rrd,
+                                      args.force, gravity=args.gravity, progress=not args.json, connect=args.connect))
     for line in result.warnings():
         print(f"rnrnav: warning: {args.session}: {line}", file=sys.stderr)
     g = result.gravity
     print_result(args.json, result.to_dict(), lambda: (
         f"wrote {result.path}: {result.frames} frames, {result.cells_observed} cells observed, "
         f"{result.ms_per_frame:.1f} ms per frame; gravity {g['method']} (tilt {g['tilt_deg']:.1f} deg)"))
+    serve_if_asked(args, rrd)
     return 0
 
 

@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
+from rnrnav.arguments import add_rerun_arguments, serve_if_asked
 from rnrnav.output import print_result
 
 
@@ -33,6 +34,7 @@ def register(sub: argparse._SubParsersAction) -> None:
                    "and its error reported), to tell goal localization apart from tracking and planning")
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--no-rrd", action="store_true", help="do not write navigate.rrd")
+    add_rerun_arguments(p, "write the episodes' recording here instead of RUN/navigate.rrd")
     p.add_argument("--force", action="store_true", help="overwrite an earlier run in --out")
     p.add_argument("--json", action="store_true", help="print metrics.json")
     p.set_defaults(run=run)
@@ -51,11 +53,13 @@ def run(args: argparse.Namespace) -> int:
 
     m = navigate_world(NavigateConfig(args.world, args.out, args.method, args.pairs, args.survey, args.pose_source,
                                       args.seed, args.max_steps, args.min_goal_score, args.oracle_goal,
-                                      not args.no_rrd, args.force, progress=not args.json))
+                                      not args.no_rrd, args.force, progress=not args.json, rrd_path=args.rrd,
+                                      connect=args.connect))
     print_result(args.json, m, lambda: (
         f"{m['method']} in {m['world']}: {m['episodes']} episodes, success {100 * m['success_rate']:.1f} % "
         f"(1 m: {100 * m['success_rate_1m']:.1f} %), SPL {m['spl']:.3f}, {m['collisions']} collided, "
         f"localization {m['loc_ms_median']} ms/step median: {args.out}/metrics.json"))
+    serve_if_asked(args, None if args.no_rrd else (args.rrd or args.out / "navigate.rrd"))
     return 0
 
 

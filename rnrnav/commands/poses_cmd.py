@@ -6,6 +6,7 @@ import argparse
 import sys
 from pathlib import Path
 
+from rnrnav.arguments import add_rerun_arguments, serve_if_asked
 from rnrnav.output import print_result
 
 
@@ -24,8 +25,8 @@ def register(sub: argparse._SubParsersAction) -> None:
                    "nor in the factor graph)")
     p.add_argument("--no-fusion", action="store_true", help="odometry as the motion prior only: no factor graph, "
                    "frames vision cannot track get no pose")
-    p.add_argument("--rrd", type=Path, help="log the recovered trajectory (aligned to the ground truth), keyframes "
-                                            "and ground truth to this .rrd")
+    add_rerun_arguments(p, "log the recovered trajectory (aligned to the ground truth), keyframes and ground truth "
+                        "to this .rrd")
     p.add_argument("--force", action="store_true", help="overwrite --out")
     p.add_argument("--json", action="store_true", help="print the result as JSON")
     p.set_defaults(run=run)
@@ -34,13 +35,15 @@ def register(sub: argparse._SubParsersAction) -> None:
 def run(args: argparse.Namespace) -> int:
     from recorders.poses.recovery import PoseRecoveryConfig, recover_poses
 
+    rrd = args.rrd or (args.out.with_suffix(".rrd") if args.serve or args.connect else None)
     r = recover_poses(PoseRecoveryConfig(args.session, args.out, args.method, args.tum, not args.no_odometry,
-                                         fuse=not args.no_fusion, overwrite=args.force, rrd=args.rrd,
-                                         progress=not args.json))
+                                         fuse=not args.no_fusion, overwrite=args.force, rrd=rrd,
+                                         progress=not args.json, connect=args.connect))
     posed = r.posed if r.posed is not None else r.tracked
     print_result(args.json, r.to_dict(), lambda: f"{r.method}: posed {posed} of {r.frames} frames ({r.tracked} tracked "
                  f"by vision, {posed - r.tracked} by the wheels alone, {len(r.lost)} without a pose), {r.keyframes} keyframes, {r.loops} loop closures, {r.fps:.1f} frames/s, odometry prior "
                  f"{r.odometry_prior}; wrote {r.out} and {r.tum}")
     for warning in r.warnings:
         print(f"warning: {warning}", file=sys.stderr)
+    serve_if_asked(args, rrd)
     return 0

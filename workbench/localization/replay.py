@@ -64,6 +64,8 @@ class LocalizeConfig:
     rrd: bool = True
     overwrite: bool = False
     progress: bool = False
+    rrd_path: Path | None = None  # None: RUN/localize.rrd
+    connect: str | None = None  # also stream to the Rerun viewer at this address
 
 
 @dataclass
@@ -240,10 +242,20 @@ def _localize(config: LocalizeConfig) -> dict[str, Any]:
     prior = np.array(config.start) if config.start is not None else (None if global_start else replay.truth[0])
     out.mkdir(parents=True, exist_ok=True)
     rec = None
+    rrd = Path(config.rrd_path) if config.rrd_path else out / "localize.rrd"
     if config.rrd:
         from recorders import rerun_bridge
+        from workbench import rerun_views
 
-        rec = rerun_bridge.open_recording(out / "localize.rrd.partial", f"localize {config.method} {Path(config.session).name}")
+        rec = rerun_bridge.open_recording(rrd.with_name(rrd.name + ".partial"),
+                                          f"localize {config.method} {Path(config.session).name}",
+                                          rerun_views.localization_blueprint(), config.connect)
+        from workbench.mapping import pca_rgb
+
+        f = rnrmap.frame
+        rerun_views.log_map(rec, pca_rgb(rnrmap.M, rnrmap.N), rnrmap.N.numpy(), rnrmap.occupancy.numpy(), f.grid.cell_m,
+                            (f.origin_x, f.origin_y), rnrmap.occupancy_resolution_m)  # what the replay is localized on
+        rerun_bridge.log_trajectory(rec, "ground_truth", np.column_stack([replay.truth[:, :2], np.zeros(len(replay.truth))]))
     estimates, step_ms, infos = [], [], []
     for k in progress(range(len(replay.observations)), len(replay.observations), f"localize {config.method}", config.progress):
         t0 = time.perf_counter()
@@ -260,7 +272,7 @@ def _localize(config: LocalizeConfig) -> dict[str, Any]:
                 img = res.heatmap.image()
                 full[res.heatmap.v0:res.heatmap.v0 + img.shape[0], res.heatmap.u0:res.heatmap.u0 + img.shape[1]] = img
                 heat = full
-            rerun_bridge.log_localization_step(rec, replay.stamps_ns[k], k, res.estimate, replay.truth[k], float(e_m[0]),
+            rerun_views.log_localization_step(rec, replay.stamps_ns[k], k, res.estimate, replay.truth[k], float(e_m[0]),
                                                float(e_d[0]), res.particles, res.weights, heat)
     est = np.array(estimates)
     err_m, err_deg = errors_of(est, replay.truth)
@@ -285,7 +297,7 @@ def _localize(config: LocalizeConfig) -> dict[str, Any]:
     _write_outputs(out, replay, est, dead, err_m, err_deg, step_ms, infos)
     if rec is not None:
         rerun_bridge.close(rec)
-        (out / "localize.rrd.partial").replace(out / "localize.rrd")
+        rrd.with_name(rrd.name + ".partial").replace(rrd)
     tmp = out / "metrics.json.partial"
     tmp.write_text(json.dumps(metrics, indent=2) + "\n")
     tmp.replace(out / "metrics.json")  # last: a run without metrics.json did not finish

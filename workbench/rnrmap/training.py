@@ -266,10 +266,10 @@ class _TrainLog:
         self._t0 = time.perf_counter()
         self._rec = None
         if rerun:
-            from recorders import rerun_bridge
+            from workbench import rerun_views
 
-            self._bridge = rerun_bridge
-            self._rec = rerun_bridge.open_training_log(out / f"train_from_{resume_step}.rrd", f"train {cfg.variant}")
+            self._bridge = rerun_views
+            self._rec = rerun_views.open_training_log(out / f"train_from_{resume_step}.rrd", f"train {cfg.variant}")
 
     def step(self, step: int, stats: dict[str, float], lr: float, rendered: dict[str, torch.Tensor] | None,
              batch: dict[str, torch.Tensor]) -> None:
