@@ -92,27 +92,6 @@ def _check_ssim_size(h: int, w: int) -> None:
         raise ValueError(f"SSIM needs images at least {SSIM_WINDOW} px on each side, got {h}x{w}")
 
 
-def ssim_batch(pred: torch.Tensor, gt: torch.Tensor) -> torch.Tensor:
-    """Per-image SSIM (B,) of (B, C, H, W) images in [0, 1]: separable 11x11 Gaussian, 'valid'
-    filtering (no padding, as mip-NeRF and skimage's cropped output), channels averaged.
-    Computed in float64 so the variance differences E[x^2] - E[x]^2 do not cancel badly."""
-    if pred.shape != gt.shape or pred.ndim != 4:
-        raise ValueError(f"expected two (B, C, H, W) tensors of one shape, got {tuple(pred.shape)}, {tuple(gt.shape)}")
-    b, c, h, w = pred.shape
-    _check_ssim_size(h, w)
-    x = pred.detach().to(torch.float64)
-    y = gt.detach().to(torch.float64)
-    taps = torch.from_numpy(gaussian_window()).to(device=x.device)
-    kv = taps.view(1, 1, -1, 1).expand(c, 1, -1, 1)
-    kh = taps.view(1, 1, 1, -1).expand(c, 1, 1, -1)
-
-    def blur(z: torch.Tensor) -> torch.Tensor:  # (B, C, H, W) -> (B, C, H-10, W-10)
-        return F.conv2d(F.conv2d(z, kv, groups=c), kh, groups=c)
-
-    ssim_map = _ssim_from_moments(blur(x), blur(y), blur(x * x), blur(y * y), blur(x * y), torch)
-    return ssim_map.mean(dim=(1, 2, 3))
-
-
 def _blur_valid(z: np.ndarray, taps: np.ndarray) -> np.ndarray:
     """(H, W, C) -> (H-10, W-10, C): separable Gaussian, 'valid' region, as 11 shifted sums per axis
     (no torch here: tiny torch CPU ops pay an OpenMP start-up cost that dwarfs this work)."""
@@ -123,7 +102,7 @@ def _blur_valid(z: np.ndarray, taps: np.ndarray) -> np.ndarray:
 
 
 def ssim(pred: np.ndarray | torch.Tensor, gt: np.ndarray | torch.Tensor) -> float:
-    """SSIM of two (H, W, 3) images in [0, 1] (uint8 accepted); same definition as `ssim_batch`."""
+    """SSIM of two (H, W, 3) images in [0, 1] (uint8 accepted): the one SSIM of the workbench."""
     x, y = _pair(pred, gt)
     _check_ssim_size(x.shape[0], x.shape[1])
     taps = gaussian_window()

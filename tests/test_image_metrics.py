@@ -16,7 +16,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from analyses import image_metrics as im
-from analyses.image_metrics import ImageMetrics, Lpips, psnr, ssim, ssim_batch
+from analyses.image_metrics import ImageMetrics, Lpips, psnr, ssim
 
 
 def rand_image(seed: int, h: int = 24, w: int = 24) -> np.ndarray:
@@ -101,16 +101,6 @@ def test_ssim_decreases_with_noise():
     x = rand_image(6, 32, 32) * 0.5 + 0.25
     scores = [ssim(x, noisy(x, s)) for s in (0.02, 0.05, 0.1, 0.2, 0.4)]
     assert all(a > b for a, b in zip(scores, scores[1:]))
-
-
-def test_ssim_batch_matches_per_image():
-    xs = [rand_image(10 + i, 20, 28) for i in range(3)]
-    ys = [noisy(x, 0.1, seed=i) for i, x in enumerate(xs)]
-    to_t = lambda imgs: torch.from_numpy(np.stack(imgs).transpose(0, 3, 1, 2)).float()  # noqa: E731
-    batch = ssim_batch(to_t(xs), to_t(ys))
-    assert batch.shape == (3,)
-    for b, x, y in zip(batch.tolist(), xs, ys):
-        assert b == pytest.approx(ssim(x.astype(np.float32), y.astype(np.float32)), abs=1e-9)
 
 
 def test_ssim_rejects_images_smaller_than_the_window():

@@ -18,22 +18,12 @@ import numpy as np
 import pycolmap
 
 from recorders import geometry
+from recorders.alignment import umeyama
 from recorders.errors import UserInputError
 from recorders.native_output import captured_output
 from recorders.session.reader import FrameConfig, SessionReader
 
 MAX_IMAGES = 60
-
-
-def _umeyama_rigid(src: np.ndarray, dst: np.ndarray) -> np.ndarray:
-    ms, md = src.mean(0), dst.mean(0)
-    U, _, Vt = np.linalg.svd((dst - md).T @ (src - ms))
-    D = np.eye(3)
-    D[2, 2] = np.sign(np.linalg.det(U @ Vt))
-    T = np.eye(4)
-    T[:3, :3] = U @ D @ Vt
-    T[:3, 3] = md - T[:3, :3] @ ms
-    return T
 
 
 def refine_with_colmap(reader: SessionReader, stamps: list[int], poses: dict[int, np.ndarray]) -> tuple[dict[int, np.ndarray], dict[str, Any]]:
@@ -106,7 +96,9 @@ def refine_with_colmap(reader: SessionReader, stamps: list[int], poses: dict[int
     for i in ids:
         refined[i] = refined[i].copy()
         refined[i][:3, 3] *= scale
-    align = _umeyama_rigid(np.array([refined[i][:3, 3] for i in ids]), np.array([poses[i][:3, 3] for i in ids]))
+    R, t, _ = umeyama(np.array([refined[i][:3, 3] for i in ids]), np.array([poses[i][:3, 3] for i in ids]))
+    align = np.eye(4)
+    align[:3, :3], align[:3, 3] = R, t
     refined = {i: align @ refined[i] for i in ids}
     out = {}
     anchors = np.array(ids)
