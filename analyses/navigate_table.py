@@ -18,11 +18,13 @@ PAPER_TABLE_III = {
 }
 WORLDS = ("lab", "corridor")
 ORACLE = "+oracle-goal"
+DEPTH_CHECK = "+depth-check"
 
 
 def row_key(metrics: dict[str, Any]) -> str:
-    """One table row per method, and another for its oracle-goal ablation."""
-    return metrics["method"] + (ORACLE if str(metrics.get("goal", "")).startswith("oracle") else "")
+    """One table row per method, and another for each of its goal variants (oracle goal, depth check)."""
+    goal = str(metrics.get("goal", ""))
+    return metrics["method"] + (ORACLE if goal.startswith("oracle") else DEPTH_CHECK if "depth check" in goal else "")
 
 
 def read_run(run: Path) -> tuple[dict[str, Any], list[dict[str, str]]]:
@@ -85,6 +87,9 @@ def navigate_table(runs: list[Path], out: Path) -> dict[str, Any]:
         if method.endswith(ORACLE):
             base_name = PAPER_TABLE_III.get(method[: -len(ORACLE)], (method,))[0]
             name, paper = f"{base_name}, oracle goal (ablation)", [None] * 4
+        elif method.endswith(DEPTH_CHECK):
+            base_name = PAPER_TABLE_III.get(method[: -len(DEPTH_CHECK)], (method,))[0]
+            name, paper = f"{base_name}, goal re-ranked by its depth (beside the protocol)", [None] * 4
         paper_txt = "—" if paper[0] is None else f"{paper[0]:.1f} / {paper[1]:.1f} / {paper[2]:.1f} / {paper[3]:.1f}"
         total = s_tot / n_tot if n_tot else None
         lines.append(f"| {name} | {cells.get('lab', '—')} | {cells.get('corridor', '—')} | {_pct(total)} | "

@@ -44,7 +44,7 @@ from workbench.localization.localizer import CorrelationLocalizer
 from workbench.localization.pose2d import planar_pose
 from workbench.mapping import BuildMapConfig, build_map
 from workbench.navigation.method_names import NAV_ENCODER_OF, NAV_METHODS
-from workbench.navigation.methods import GoalLocator, make_tracker
+from workbench.navigation.methods import DEPTH_CHECK_WEIGHT, GoalLocator, make_tracker
 from workbench.navigation.navigator import (MAX_STEPS, Episode, NavigationConfig, base_of, camera_offset, navigate,
                                             to_observation)
 from workbench.navigation.planner import path_length
@@ -83,6 +83,7 @@ class NavigateConfig:
     rrd: bool = True
     force: bool = False
     progress: bool = False
+    goal_check: str = "none"  # "depth": the heatmap's best placements of the goal re-ranked by its depth image
     rrd_path: Path | None = None  # None: RUN/navigate.rrd
     connect: str | None = None  # also stream to the Rerun viewer at this address
 
@@ -233,6 +234,8 @@ def _navigate_world(config: NavigateConfig) -> dict[str, Any]:
     except ValueError as exc:
         raise UserInputError(None, str(exc)) from None
     points = viewpoints(world)
+    if config.goal_check not in ("none", "depth"):
+        raise UserInputError(None, f"unknown --goal-check {config.goal_check!r}; expected none or depth")
     pairs = episode_pairs(config.pairs, len(points))
     out = Path(config.out)
     if out.exists() and not out.is_dir():
@@ -248,7 +251,7 @@ def _navigate_world(config: NavigateConfig) -> dict[str, Any]:
     if loc_manifest.get("encoder", {}).get("model_sha256") != model_hash(manifest):
         raise UserInputError(shipped_localizer(variant), "reads the codes of another encoder than the shipped one")
     loc = CorrelationLocalizer(encoder, net, rnrmap)
-    locator = GoalLocator(loc)
+    locator = GoalLocator(loc, DEPTH_CHECK_WEIGHT if config.goal_check == "depth" else 0.0)
     grid = planning_grid(rnrmap)
     to_map = ground_truth_to_map(rnrmap.info, out / 'maps')  # the simulator's world -> the map's (referee only)
     kinect = KinectConfig(width=NAV_RESOLUTION[0], height=NAV_RESOLUTION[1])
@@ -396,7 +399,8 @@ def summarize(config: NavigateConfig, rows: list[dict[str, Any]], loc_ms: list[f
         "failure_causes": causes, "goal_error_m_median": round(float(np.median([r["goal_error_m"] for r in rows])), 3),
         "wall_s": round(wall_s, 1), "seed": config.seed, "pairs": config.pairs, "pose_source": config.pose_source,
         "max_steps": config.max_steps, "resolution": list(NAV_RESOLUTION),
-        "goal": "oracle (ablation: the goal's true pose)" if config.oracle_goal else "localized goal image",
+        "goal": "oracle (ablation: the goal's true pose)" if config.oracle_goal else (
+            "localized goal image, depth check" if config.goal_check == "depth" else "localized goal image"),
         "localized_goal_error_m_median": round(float(np.median([r["localized_goal_error_m"] for r in rows])), 3),
         "checkpoints": [checkpoint_identity(d) for d in used_checkpoints(config.method)], "machine": machine(),
     }

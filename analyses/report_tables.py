@@ -10,7 +10,7 @@ import numpy as np
 import pandas as pd
 
 from analyses.localize_table import PAPER_TABLE_II
-from analyses.navigate_table import ORACLE, PAPER_TABLE_III, row_key
+from analyses.navigate_table import DEPTH_CHECK, ORACLE, PAPER_TABLE_III, row_key
 from analyses.render_report import VARIANT_LABELS
 from analyses.run_loading import Run
 
@@ -112,13 +112,20 @@ def table_iii(df: pd.DataFrame) -> pd.DataFrame:
     """Per method: success (%) per world and over worlds (mean ± std), success within 1 m, SPL, loc ms."""
     if df.empty:
         return pd.DataFrame()
+    def base_of(m: str) -> str:
+        return m.replace(ORACLE, "").replace(DEPTH_CHECK, "")
+
     out = []
-    for method in sorted(set(df["method"]), key=lambda m: (list(PAPER_TABLE_III).index(m.replace(ORACLE, ""))
-                                                            if m.replace(ORACLE, "") in PAPER_TABLE_III else 99, m)):
+    for method in sorted(set(df["method"]), key=lambda m: (list(PAPER_TABLE_III).index(base_of(m))
+                                                            if base_of(m) in PAPER_TABLE_III else 99, m)):
         sub = df[df["method"] == method]
-        base = method.replace(ORACLE, "")
+        base = base_of(method)
         name, *paper = PAPER_TABLE_III.get(base, (base, None, None, None, None))
-        row = {"Method": name + (" (oracle goal, ablation)" if method.endswith(ORACLE) else "")}
+        suffix = (" (oracle goal, ablation)" if method.endswith(ORACLE) else
+                  " (goal re-ranked by its depth)" if method.endswith(DEPTH_CHECK) else "")
+        if suffix:
+            paper = [None] * 4
+        row = {"Method": name + suffix}
         for world in sorted(set(df["world"])):
             w = sub[sub["world"] == world]
             row[f"{world} SR (%)"] = _mean_std(w["success_rate"], 1, 100.0)

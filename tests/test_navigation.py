@@ -264,3 +264,13 @@ def test_episodes_on_a_map_from_recovered_poses_are_scored_in_that_map_s_world(l
         assert np.allclose((T @ truth.poses[k])[:3, 3], expect[:3, 3], atol=0.02)
     with pytest.raises(UserInputError, match="without ground truth"):
         ground_truth_to_map({**rnrmap.info, "ground_truth_fit": None}, tmp_path / "m.rnrmap")
+
+
+def test_the_depth_checked_goal_is_its_own_row_of_the_table(lab_survey, cli, tmp_path):
+    run = tmp_path / "depth"
+    code, out, err = cli("navigate", "--world", "lab", "--method", "odometry", "--pairs", "1-2", "--survey", lab_survey,
+                         "--max-steps", "3", "--goal-check", "depth", "--no-rrd", "--out", run, "--json")
+    assert code == 0, err
+    assert json.loads(out)["goal"] == "localized goal image, depth check"
+    assert cli("navigate-table", run, "--out", tmp_path / "t.md")[0] == 0
+    assert "goal re-ranked by its depth (beside the protocol)" in (tmp_path / "t.md").read_text()

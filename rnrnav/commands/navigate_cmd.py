@@ -32,6 +32,9 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--oracle-goal", action="store_true",
                    help="ablation, not the protocol: drive to the goal's true pose (the goal image is still localized "
                    "and its error reported), to tell goal localization apart from tracking and planning")
+    p.add_argument("--goal-check", choices=("none", "depth"), default="none",
+                   help="depth: beside the paper's protocol, re-rank the heatmap's best placements of the goal image "
+                   "by how its depth fits the map's occupancy (none: the best cell and heading of H, as the paper)")
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--no-rrd", action="store_true", help="do not write navigate.rrd")
     add_rerun_arguments(p, "write the episodes' recording here instead of RUN/navigate.rrd")
@@ -54,7 +57,7 @@ def run(args: argparse.Namespace) -> int:
     m = navigate_world(NavigateConfig(args.world, args.out, args.method, args.pairs, args.survey, args.pose_source,
                                       args.seed, args.max_steps, args.min_goal_score, args.oracle_goal,
                                       not args.no_rrd, args.force, progress=not args.json, rrd_path=args.rrd,
-                                      connect=args.connect))
+                                      connect=args.connect, goal_check=args.goal_check))
     print_result(args.json, m, lambda: (
         f"{m['method']} in {m['world']}: {m['episodes']} episodes, success {100 * m['success_rate']:.1f} % "
         f"(1 m: {100 * m['success_rate_1m']:.1f} %), SPL {m['spl']:.3f}, {m['collisions']} collided, "

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from workbench.localization.depth_scan import DepthScan
 from workbench.localization.localizer import CorrelationLocalizer
 from workbench.localization.methods import (CorrelationArgmax, CorrelationFilter, Observation, OdometryOnly,
                                             RenderOptimization, StepResult, free_area_m2)
@@ -16,18 +17,36 @@ from workbench.rnrmap.model import RNRMapModel
 # the rays (about 1,100 rays, still 5x the 200 pixels of its colour loss), so an episode of hundreds of steps
 # finishes on 2 cores.
 OPTIM_SCALE = 0.5
+# --goal-check depth: how many of the heatmap's best placements are re-ranked, and the weight of the depth
+# likelihood (mean log-likelihood per point) against log softmax(H); set on lab_random frames (never a goal
+# image): single frames within 0.5 m rose from 39 % to 57 % there, corridor_random 7 % to 26 %.
+DEPTH_CHECK_TOP = 2000
+DEPTH_CHECK_WEIGHT = 50.0
 
 
 class GoalLocator:
     """The goal image on the map: the best cell and heading of the correlation heatmap, and how well it
-    matched (the raw best logit; a goal below a threshold is not localized)."""
+    matched (the raw best logit; a goal below a threshold is not localized). With `depth_weight` > 0 (an
+    option beside the paper's protocol), the heatmap's `top` best placements are re-ranked by
+    log softmax(H) + depth_weight x the depth image's likelihood on the map's occupancy (depth_scan.py)."""
 
-    def __init__(self, loc: CorrelationLocalizer) -> None:
+    def __init__(self, loc: CorrelationLocalizer, depth_weight: float = 0.0, top: int = DEPTH_CHECK_TOP) -> None:
         self.loc = loc
+        self.depth_weight, self.top = depth_weight, top
+        self.scan = DepthScan(loc.map) if depth_weight > 0 else None
 
     def locate(self, obs: Observation) -> tuple[np.ndarray, float]:
         H = self.loc.global_heatmap(self.loc.encode(obs.rgb, obs.depth, obs.K, obs.T))
-        return H.best(), H.raw_score()
+        if self.scan is None:
+            return H.best(), H.raw_score()
+        lp = H.log_probs()
+        flat = lp.reshape(-1)
+        top = np.argpartition(-flat, min(self.top, flat.size) - 1)[: self.top]
+        a, rest = np.divmod(top, lp.shape[1] * lp.shape[2])
+        i, j = np.divmod(rest, lp.shape[2])
+        candidates = H.pose_of(i, j, a)
+        score = flat[top] + self.depth_weight * self.scan.log_likelihood(self.scan.points(obs), candidates)
+        return candidates[int(np.argmax(score))], H.raw_score()
 
 
 class LocalizedOptimization:
