@@ -78,7 +78,16 @@ def run_tasks(tasks: list[Task], config: BatchConfig = BatchConfig()) -> list[Ou
         return [run_task(t, threads) for t in tasks]
     # spawn, not fork: torch's thread pools and open MCAP readers do not survive a fork
     with ProcessPoolExecutor(max_workers=config.workers, mp_context=get_context("spawn")) as pool:
-        return list(pool.map(run_task, tasks, [threads] * len(tasks)))
+        futures = [pool.submit(run_task, t, threads) for t in tasks]
+        return [_collect(t, f.result) for t, f in zip(tasks, futures)]
+
+
+def _collect(task: Task, result: Callable[[], Outcome]) -> Outcome:
+    """A worker that died (killed for memory, a crash in native code) fails its task, not the batch."""
+    try:
+        return result()
+    except Exception as exc:  # noqa: BLE001 - BrokenProcessPool, Ray's WorkerCrashedError, ...
+        return Outcome(task.name, error=f"its worker died ({type(exc).__name__}: {exc})")
 
 
 def _on_ray(tasks: list[Task], address: str, threads: int) -> list[Outcome]:
@@ -89,15 +98,17 @@ def _on_ray(tasks: list[Task], address: str, threads: int) -> list[Outcome]:
     started_here = not ray.is_initialized()
     if started_here:
         try:  # "auto": a Ray of this machine's CPUs, started here; anything else: that cluster's address
-            if address == "auto":
-                ray.init(include_dashboard=False, log_to_driver=False)
+            if address == "auto":  # this machine only, on the loopback address
+                ray.init(include_dashboard=False, log_to_driver=False, _node_ip_address="127.0.0.1")
             else:
                 ray.init(address=address, include_dashboard=False, log_to_driver=False)
         except (ConnectionError, ValueError, RuntimeError) as exc:
             raise UserInputError(None, f"--ray {address}: cannot reach a Ray cluster ({exc})") from None
     try:
-        remote = ray.remote(num_cpus=threads)(run_task)
-        return ray.get([remote.remote(t, threads) for t in tasks])
+        # one CPU reserved per task (a node smaller than this machine still takes tasks); torch uses `threads`
+        remote = ray.remote(num_cpus=1)(run_task)
+        refs = [remote.remote(t, threads) for t in tasks]
+        return [_collect(t, lambda r=r: ray.get(r)) for t, r in zip(tasks, refs)]
     finally:
         if started_here:
             ray.shutdown()

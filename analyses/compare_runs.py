@@ -81,9 +81,9 @@ SETUP_KEYS = ("method", "variant", "session", "map", "world", "seed", "every", "
 def compare_runs(a_path: str | Path, b_path: str | Path) -> Comparison:
     runs = []
     for p in (a_path, b_path):
+        if not (Path(p) / "metrics.json").exists() and (Path(p) / "localize_table.json").exists():
+            raise UserInputError(p, "is a localize-table; name one run directory under its runs/")
         found = load_run(p)
-        if len(found) != 1:
-            raise UserInputError(p, f"holds {len(found)} runs (a localize-table); name one run directory under its runs/")
         runs.append(found[0])
     a, b = runs
     if a.kind != b.kind:

@@ -169,6 +169,7 @@ def eval_render_sessions(config: EvalRenderConfig, sessions: list[Path], batch: 
     tasks = [Task(stem, "analyses.eval_render:eval_render",
                   {"config": replace(config, session=Path(s), out=out / stem, progress=False)})
              for s, stem in zip(sessions, stems)]
+    out.mkdir(parents=True, exist_ok=True)
     outcomes = run_tasks(tasks, batch)
     runs = [Run("eval-render", o.value.out, o.value.metrics) for o in outcomes if o.ok]
     failed = [f"{o.name}: {o.error}" for o in outcomes if not o.ok]

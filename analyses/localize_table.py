@@ -81,10 +81,13 @@ def localize_table(config: TableConfig) -> dict[str, Any]:
         for variant in ("rnrmap", "rnrmap++"):
             path = out / "maps" / f"{map_session.stem}_{variant.replace('+', 'p')}.rnrmap"
             map_paths[(label, variant)] = path
+            if any(t.kwargs["config"].out == path for t in map_tasks):
+                continue  # one survey mapped once, however many routes it serves
             if not path.exists() or config.force:
                 map_tasks.append(Task(f"{label} {variant} map", "workbench.mapping:build_map", {"config": BuildMapConfig(
                     map_session, path, shipped(variant), every=MAP_EVERY, overwrite=True)}))
-    failed_maps = {o.name.rsplit(" ", 2)[0]: o.error for o in run_tasks(map_tasks, config.batch) if not o.ok}
+    failed_maps = {t.kwargs["config"].out: o.error for t, o in zip(map_tasks, run_tasks(map_tasks, config.batch))
+                   if not o.ok}
     jobs: list[tuple[str, str, Task | None, dict[str, Any] | None]] = []  # label, name, task or finished metrics
     for label, _, session in pairs:
         runs_of = [(m, m, None) for m in config.methods]
@@ -92,14 +95,15 @@ def localize_table(config: TableConfig) -> dict[str, Any]:
             runs_of.append(("rnrmap++-pf", "rnrmap++-pf-kidnap", config.kidnap_at))
         for method, name, kidnap in runs_of:
             run_dir = out / "runs" / label / name
-            if label in failed_maps:
-                jobs.append((label, name, None, {"error": f"its map failed: {failed_maps[label]}"}))
+            map_path = map_paths[(label, ENCODER_OF.get(method, "rnrmap++"))]
+            if map_path in failed_maps:
+                jobs.append((label, name, None, {"error": f"its map failed: {failed_maps[map_path]}"}))
             elif (run_dir / "metrics.json").exists() and not config.force:
                 jobs.append((label, name, None, json.loads((run_dir / "metrics.json").read_text())))
             else:
                 every = config.every * (config.render_every if method in RENDER_METHODS else 1)
                 max_frames = None if config.max_frames is None else max(2, config.max_frames // (every // config.every))
-                cfg = LocalizeConfig(session, map_paths[(label, ENCODER_OF.get(method, "rnrmap++"))], run_dir, method,
+                cfg = LocalizeConfig(session, map_path, run_dir, method,
                                      every, seed=config.seed, max_frames=max_frames, kidnap_at=kidnap, overwrite=True,
                                      progress=config.progress and config.batch.workers == 1 and config.batch.ray is None)
                 jobs.append((label, name, Task(f"{label} {name}", "workbench.localization.replay:localize",

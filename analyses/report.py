@@ -9,6 +9,7 @@ import base64
 import datetime as dt
 import html
 import json
+import shutil
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -92,7 +93,7 @@ def _sections(runs: list[Run]) -> tuple[list[_Section], dict[str, Any]]:
         per.columns.name = None  # the pivot's "method" label is not a column
         figs = [f for f in [plots.psnr_figure(df)] if f]
         for r in by_kind["eval-render"]:
-            f = plots.existing_image(r.path / "renders.png", f"renders_{plots._slug(r.label)}.png",
+            f = plots.existing_image(r.path / "renders.png", f"renders_{r.slug}.png",
                                      f"{r.label}: ground truth beside each variant and the baselines (eval-render's grid).")
             if f:
                 figs.append(f)
@@ -127,8 +128,7 @@ def _sections(runs: list[Run]) -> tuple[list[_Section], dict[str, Any]]:
                     ["world", "method", "episode", "start", "goal", "success", "final_error_m", "goal_error_m", "spl",
                      "steps", "cause"]])
             for k in range(EPISODE_PICTURES_PER_RUN):
-                f = plots.existing_image(r.path / "episodes" / f"{k:02d}.png",
-                                         f"episode_{plots._slug(r.label)}_{plots._slug(r.method)}_{k:02d}.png",
+                f = plots.existing_image(r.path / "episodes" / f"{k:02d}.png", f"episode_{r.slug}_{k:02d}.png",
                                          f"{r.label}, {r.method}, episode {k}: top-down (inflated grid, planned path, "
                                          "true and estimated trajectories, goal).")
                 if f:
@@ -200,6 +200,8 @@ def write_report(config: ReportConfig) -> ReportResult:
     intro = [f"Generated {generated} from {len(runs)} run(s) ({', '.join(f'{v} {k}' for k, v in kinds.items())}) on "
              f"{here['processor']} with {here['cpus']} CPUs{', ' + here['gpu'] if here['gpu'] else ''}; each run's own "
              "machine, configuration and checkpoint hashes are in the Runs table at the end."]
+    (out / "report.json").unlink(missing_ok=True)  # until the new one is written, DIR holds no finished report
+    shutil.rmtree(out / "figures", ignore_errors=True)  # figures of the report being replaced
     (out / "figures").mkdir(parents=True, exist_ok=True)
     for s in sections:
         for f in s.figures:

@@ -89,7 +89,7 @@ def trajectory_figure(run: Run) -> Figure | None:
     ax.set_ylabel("y (m)")
     ax.set_title(f"{run.label}: {run.method}" + ("" if occupancy else " (map file not found: no grid)"), fontsize=10)
     ax.legend(fontsize=8, loc="best")
-    return Figure(f"trajectory_{_slug(run.label)}_{_slug(run.method)}.png",
+    return Figure(f"trajectory_{run.slug}.png",
                   f"Top-down trajectories of {run.method} on {run.label}: ground truth, odometry alone, estimate "
                   "(grid: the map's occupancy; dark occupied, white free, grey unknown).", _png(fig))
 

@@ -10,7 +10,7 @@ import numpy as np
 import pandas as pd
 
 from analyses.localize_table import PAPER_TABLE_II
-from analyses.navigate_table import DEPTH_CHECK, ORACLE, PAPER_TABLE_III, row_key
+from analyses.navigate_table import DEPTH_CHECK, ORACLE, PAPER_TABLE_III
 from analyses.render_report import VARIANT_LABELS
 from analyses.run_loading import Run
 
@@ -38,10 +38,10 @@ def localize_rows(runs: list[Run]) -> pd.DataFrame:
     for run in runs:
         m = run.metrics
         common = {"session": run.label, "frames": m.get("frames"), "run": str(run.path)}
-        rows.append({**common, "method": m["method"], "e_dist_m": m["e_dist_m"], "e_ori_deg": m["e_ori_deg"],
+        rows.append({**common, "method": run.method, "e_dist_m": m["e_dist_m"], "e_ori_deg": m["e_ori_deg"],
                      "rr": m["rr"], "step_ms_median": m.get("step_ms_median"), "baseline": m["method"] == "odometry"})
         base = m.get("odometry_baseline")
-        if base and m["method"] != "odometry":
+        if base and m["method"] != "odometry" and not m.get("kidnap"):  # a kidnapped replay's dead reckoning is not the baseline
             rows.append({**common, "method": "odometry", **{k: base[k] for k in ("e_dist_m", "e_ori_deg", "rr")},
                          "step_ms_median": np.nan, "baseline": True})
     df = pd.DataFrame(rows)
@@ -55,7 +55,7 @@ def navigate_rows(runs: list[Run]) -> pd.DataFrame:
     rows = []
     for run in runs:
         m = run.metrics
-        rows.append({"world": m["world"], "method": row_key(m), "episodes": m["episodes"],
+        rows.append({"world": m["world"], "method": run.method, "episodes": m["episodes"],
                      "success_rate": m["success_rate"], "success_rate_1m": m["success_rate_1m"], "spl": m["spl"],
                      "collisions": m["collisions"], "loc_ms_median": m.get("loc_ms_median"),
                      "steps_median": m.get("steps_median"), "run": str(run.path)})
@@ -101,6 +101,9 @@ def table_ii(df: pd.DataFrame) -> pd.DataFrame:
     for method in order:
         sub = per_session[per_session["method"] == method]
         name, *paper = PAPER_TABLE_II.get(method, (method, None, None, None))
+        if method.endswith("-kidnap"):
+            name = PAPER_TABLE_II.get(method[: -len("-kidnap")], (method,))[0] + ", kidnapped"
+            paper = [None] * 3
         out.append({"Method": name, "Sessions": sub["session"].nunique(),
                     "E_dist (m)": _mean_std(sub["e_dist_m"], 3), "E_ori (deg)": _mean_std(sub["e_ori_deg"], 1),
                     "RR (%)": _mean_std(sub["rr"], 1, 100.0), "step ms (median)": _mean_std(sub["step_ms_median"], 1),

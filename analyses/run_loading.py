@@ -31,7 +31,22 @@ class Run:
 
     @property
     def method(self) -> str:
-        return str(self.metrics.get("method", "")) if self.kind != "eval-render" else "variants"
+        """The row the run belongs to: its method, and a kidnapped replay or a goal variant apart from it."""
+        if self.kind == "eval-render":
+            return "variants"
+        if self.kind == "navigate":
+            from analyses.navigate_table import row_key
+
+            return row_key(self.metrics)
+        return str(self.metrics.get("method", "")) + ("-kidnap" if self.metrics.get("kidnap") else "")
+
+    @property
+    def slug(self) -> str:
+        """A file-name-safe name unique to this run (two runs of one method and session get two figures)."""
+        import hashlib
+
+        tag = hashlib.sha1(str(self.path.resolve()).encode()).hexdigest()[:6]
+        return "".join(c if c.isalnum() or c in "-_" else "_" for c in f"{self.label}_{self.method}_{tag}")
 
     def table(self, name: str) -> pd.DataFrame | None:
         """A CSV the run wrote beside its metrics (errors.csv, episodes.csv), or None."""

@@ -8,8 +8,13 @@ from scipy.spatial.transform import Rotation  # quaternions and slerp: scipy's, 
 
 def quat_to_matrix(q_xyzw: np.ndarray) -> np.ndarray:
     """(..., 4) quaternions (x, y, z, w) -> (..., 3, 3) rotation matrices; normalises first (scipy)."""
-    q = np.asarray(q_xyzw, dtype=np.float64)
-    return Rotation.from_quat(q.reshape(-1, 4)).as_matrix().reshape(q.shape[:-1] + (3, 3))
+    q = np.asarray(q_xyzw, dtype=np.float64).reshape(-1, 4)
+    n = np.linalg.norm(q, axis=1)
+    good = np.isfinite(n) & (n > 0)  # a zero or NaN quaternion (an uninitialised pose) -> a NaN matrix
+    out = np.full((len(q), 3, 3), np.nan)
+    if good.any():
+        out[good] = Rotation.from_quat(q[good]).as_matrix()
+    return out.reshape(np.shape(q_xyzw)[:-1] + (3, 3))
 
 
 def matrix_to_quat(r: np.ndarray) -> np.ndarray:

@@ -65,6 +65,13 @@ def add_rerun_arguments(p: argparse.ArgumentParser, rrd_help: str, with_rrd: boo
                    help="also stream to a running Rerun viewer, e.g. rerun+http://127.0.0.1:9876/proxy")
 
 
+def check_connect(address: str | None) -> str | None:
+    """--connect takes a Rerun gRPC URL; anything else is one line, not a traceback from the SDK."""
+    if address is not None and not address.startswith(("rerun+http://", "rerun+https://", "rerun://")):
+        raise UserInputError(None, f"--connect {address!r}: expected a Rerun URL such as rerun+http://127.0.0.1:9876/proxy")
+    return address
+
+
 def serve_if_asked(args: argparse.Namespace, rrd: Path | None) -> None:
     """--serve: the written recording to the local web viewer (blocks until Ctrl-C)."""
     if getattr(args, "serve", False):

@@ -61,9 +61,9 @@ def run_demo(out_dir: Path, settings: DemoSettings = DemoSettings(), say: Callab
     s = settings
     survey, test = out_dir / "lab_survey.mcap", out_dir / "lab_test.mcap"
     step("record the survey", lambda: record_simulation(
-        SimConfig(WORLD, "survey", s.survey_s, 0, *s.survey_resolution), survey))
+        SimConfig(WORLD, "survey", s.survey_s, 0, *s.survey_resolution), survey, overwrite=True))
     step("record the test drive", lambda: record_simulation(
-        SimConfig(WORLD, "random", s.test_s, 1, *s.test_resolution), test))
+        SimConfig(WORLD, "random", s.test_s, 1, *s.test_resolution), test, overwrite=True))
     posed = out_dir / "lab_survey_orb.mcap"
     poses = step("recover the survey's poses", lambda: recover_poses(
         PoseRecoveryConfig(survey, posed, "orb", overwrite=True)))

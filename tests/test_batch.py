@@ -78,3 +78,10 @@ def test_a_task_that_raises_is_reported_not_raised():
     first, second = run_tasks(tasks, BatchConfig(threads=1))
     assert first.ok and first.value == "y"
     assert not second.ok and "TypeError" in second.error
+
+
+def test_a_worker_that_dies_fails_its_task_not_the_batch():
+    tasks = [Task("crash", "tests.helpers.crash:die"), Task("fine", "posixpath:basename", {"p": "a/b"})]
+    outcomes = run_tasks(tasks, BatchConfig(workers=2, threads=1))
+    assert [o.name for o in outcomes] == ["crash", "fine"]
+    assert not outcomes[0].ok and "worker died" in outcomes[0].error

@@ -110,3 +110,23 @@ def test_compare_shows_each_figure_and_its_difference(runs, cli):
     assert c["setup_differences"]["method"] == ["odometry", "rnrmap++-pf"]
     code, _, err = cli("compare", runs["odometry"], runs["eval"])
     assert code == 2 and "of one kind" in err
+
+
+def test_a_kidnapped_replay_is_its_own_row_and_not_a_baseline(tmp_path):
+    from analyses.report_tables import localize_rows, table_ii
+    from analyses.run_loading import Run
+
+    def run(name, method, e, kidnap=None):
+        m = {"method": method, "session": "/d/lab_random.mcap", "frames": 10, "e_dist_m": e, "e_ori_deg": 1.0,
+             "rr": 0.5, "step_ms_median": 1.0, "odometry_baseline": {"e_dist_m": 9.0 if kidnap else 0.3,
+                                                                     "e_ori_deg": 2.0, "rr": 0.9}}
+        if kidnap:
+            m["kidnap"] = kidnap
+        return Run("localize", tmp_path / name, m)
+
+    runs = [run("pf", "rnrmap++-pf", 1.0), run("kid", "rnrmap++-pf", 3.0, {"at_frame": 5})]
+    t2 = {r["Method"]: r for r in table_ii(localize_rows(runs)).to_dict(orient="records")}
+    assert t2["RNR-Map++ w/ PF (RNR-Nav)"]["E_dist (m)"] == "1.000"
+    assert t2["RNR-Map++ w/ PF (RNR-Nav), kidnapped"]["E_dist (m)"] == "3.000"
+    assert t2["Odometry alone (baseline)"]["E_dist (m)"] == "0.300"  # not averaged with the kidnapped 9.0
+    assert runs[0].slug != runs[1].slug

@@ -124,3 +124,8 @@ def test_the_served_web_viewer_shows_the_session_in_headless_chromium(sample_ses
     colours = len(np.unique((shot // 16).reshape(-1, 3), axis=0))
     right = shot[60: shot.shape[0] // 2, shot.shape[1] * 2 // 3:]  # the colour panel of the session blueprint
     assert colours > 300 and right.std() > 30, (colours, right.std())
+
+
+def test_connect_takes_a_rerun_url_or_says_what_it_expects(sample_session, cli, tmp_path):
+    code, _, err = cli("build-map", sample_session, "--out", tmp_path / "m.rnrmap", "--connect", "localhost:9876")
+    assert code == 2 and "rerun+http://" in err and len(err.strip().splitlines()) == 1

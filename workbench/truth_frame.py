@@ -10,7 +10,7 @@ from typing import Any
 
 import numpy as np
 
-from recorders.alignment import umeyama
+from recorders.alignment import DISPLAY_TOLERANCE_NS, DegenerateAlignmentError, umeyama
 from recorders.errors import UserInputError
 from recorders.session import topics
 from recorders.session.reader import SessionReader
@@ -24,15 +24,19 @@ def fit_ground_truth(reader: SessionReader, source: str) -> dict[str, Any] | Non
     if source == topics.GROUND_TRUTH_SOURCE or topics.GROUND_TRUTH_SOURCE not in reader.pose_sources():
         return None
     truth, est = reader.trajectory(topics.GROUND_TRUTH_SOURCE), reader.trajectory(source)
-    _, i, j = np.intersect1d(truth.stamps_ns, est.stamps_ns, return_indices=True)
-    if len(i) < MIN_COMMON_FRAMES:
+    # mocap or a bag's truth runs on its own clock: each recovered pose against the truth at its stamp
+    at, valid = truth.sample(est.stamps_ns, DISPLAY_TOLERANCE_NS)
+    if valid.sum() < MIN_COMMON_FRAMES:
         return None
-    src, dst = truth.poses[i][:, :3, 3], est.poses[j][:, :3, 3]
-    R, t, _ = umeyama(src, dst)
+    src, dst = at[valid][:, :3, 3], est.poses[valid][:, :3, 3]
+    try:
+        R, t, _ = umeyama(src, dst)
+    except DegenerateAlignmentError:  # a survey standing still or driving one straight line
+        return None
     T = np.eye(4)
     T[:3, :3], T[:3, 3] = R, t
     rmse = float(np.sqrt(np.mean(np.sum((src @ R.T + t - dst) ** 2, axis=1))))
-    return {"T": T.tolist(), "rmse_m": round(rmse, 4), "frames": int(len(i))}
+    return {"T": T.tolist(), "rmse_m": round(rmse, 4), "frames": int(valid.sum())}
 
 
 def ground_truth_to_map(info: dict[str, Any], map_path: Any) -> np.ndarray:
@@ -42,6 +46,7 @@ def ground_truth_to_map(info: dict[str, Any], map_path: Any) -> np.ndarray:
         return gravity
     fit = info.get("ground_truth_fit")
     if fit is None:
-        raise UserInputError(map_path, f"was built from {info.get('pose_source')!r} poses of a session without ground "
-                             "truth (or an older map): ground truth cannot be placed in its world to score against")
+        raise UserInputError(map_path, f"was built from {info.get('pose_source')!r} poses, and its session's ground truth "
+                             "could not be fitted to them (none, too few poses within 20 ms, a survey on one line, or "
+                             "an older map): ground truth cannot be placed in its world to score against")
     return gravity @ np.asarray(fit["T"], dtype=np.float64)

@@ -6,7 +6,8 @@ import argparse
 import sys
 from pathlib import Path
 
-from rnrnav.arguments import add_batch_arguments, add_rerun_arguments, batch_config, serve_if_asked
+from rnrnav.arguments import (add_batch_arguments, add_rerun_arguments, batch_config, check_connect,
+                              serve_if_asked)
 from rnrnav.output import print_result
 
 
@@ -69,7 +70,7 @@ def run(args: argparse.Namespace) -> int:
     m = localize(LocalizeConfig(args.session, args.map, args.out, args.method, args.every, args.localizer, args.encoder,
                                 args.odom_noise, args.seed, tuple(args.start) if args.start else None, args.kidnap_at,
                                 args.angles, args.max_frames, args.pose_source, not args.no_rrd, args.force,
-                                progress=not args.json, rrd_path=args.rrd, connect=args.connect))
+                                progress=not args.json, rrd_path=args.rrd, connect=check_connect(args.connect)))
 
     def text() -> str:
         line = (f"{m['method']} on {Path(m['session']).name}: {m['frames']} frames, position error {m['e_dist_m']:.3f} m, "

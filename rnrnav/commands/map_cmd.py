@@ -7,7 +7,7 @@ import sys
 from pathlib import Path
 
 from recorders.errors import UserInputError, require_file
-from rnrnav.arguments import add_rerun_arguments, parse_intrinsics, serve_if_asked
+from rnrnav.arguments import add_rerun_arguments, check_connect, parse_intrinsics, serve_if_asked
 from rnrnav.output import print_result
 
 MAX_SIDE_PX = 4096
@@ -66,7 +66,8 @@ def run_build(args: argparse.Namespace) -> int:
 
     rrd = args.rrd or (args.out.with_suffix(".rrd") if args.serve or args.connect else None)
     result = build_map(BuildMapConfig(args.session, args.out, args.model, args.every, args.pose_source, rrd,
-                                      args.force, gravity=args.gravity, progress=not args.json, connect=args.connect))
+                                      args.force, gravity=args.gravity, progress=not args.json,
+                                      connect=check_connect(args.connect)))
     for line in result.warnings():
         print(f"rnrnav: warning: {args.session}: {line}", file=sys.stderr)
     g = result.gravity

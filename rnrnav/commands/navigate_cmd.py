@@ -5,7 +5,7 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from rnrnav.arguments import add_rerun_arguments, serve_if_asked
+from rnrnav.arguments import add_rerun_arguments, check_connect, serve_if_asked
 from rnrnav.output import print_result
 
 
@@ -57,7 +57,7 @@ def run(args: argparse.Namespace) -> int:
     m = navigate_world(NavigateConfig(args.world, args.out, args.method, args.pairs, args.survey, args.pose_source,
                                       args.seed, args.max_steps, args.min_goal_score, args.oracle_goal,
                                       not args.no_rrd, args.force, progress=not args.json, rrd_path=args.rrd,
-                                      connect=args.connect, goal_check=args.goal_check))
+                                      connect=check_connect(args.connect), goal_check=args.goal_check))
     print_result(args.json, m, lambda: (
         f"{m['method']} in {m['world']}: {m['episodes']} episodes, success {100 * m['success_rate']:.1f} % "
         f"(1 m: {100 * m['success_rate_1m']:.1f} %), SPL {m['spl']:.3f}, {m['collisions']} collided, "

@@ -6,7 +6,7 @@ import argparse
 import sys
 from pathlib import Path
 
-from rnrnav.arguments import add_rerun_arguments, serve_if_asked
+from rnrnav.arguments import add_rerun_arguments, check_connect, serve_if_asked
 from rnrnav.output import print_result
 
 
@@ -38,7 +38,7 @@ def run(args: argparse.Namespace) -> int:
     rrd = args.rrd or (args.out.with_suffix(".rrd") if args.serve or args.connect else None)
     r = recover_poses(PoseRecoveryConfig(args.session, args.out, args.method, args.tum, not args.no_odometry,
                                          fuse=not args.no_fusion, overwrite=args.force, rrd=rrd,
-                                         progress=not args.json, connect=args.connect))
+                                         progress=not args.json, connect=check_connect(args.connect)))
     posed = r.posed if r.posed is not None else r.tracked
     print_result(args.json, r.to_dict(), lambda: f"{r.method}: posed {posed} of {r.frames} frames ({r.tracked} tracked "
                  f"by vision, {posed - r.tracked} by the wheels alone, {len(r.lost)} without a pose), {r.keyframes} keyframes, {r.loops} loop closures, {r.fps:.1f} frames/s, odometry prior "

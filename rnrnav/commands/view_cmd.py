@@ -5,7 +5,7 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from rnrnav.arguments import add_rerun_arguments, serve_if_asked
+from rnrnav.arguments import add_rerun_arguments, check_connect, serve_if_asked
 from rnrnav.output import print_result
 
 
@@ -26,7 +26,7 @@ def run(args: argparse.Namespace) -> int:
     from recorders.view import ViewConfig, view_session
 
     result = view_session(ViewConfig(args.file, args.out or args.file.with_suffix(".rrd"), args.every,
-                                     args.pose_source, args.force, args.connect))
+                                     args.pose_source, args.force, check_connect(args.connect)))
     print_result(args.json, {"out": str(result.path), "frames": result.frames, "root": result.root},
                  lambda: f"wrote {result.path} ({result.frames} frames, entities under {result.root})")
     serve_if_asked(args, result.path)
