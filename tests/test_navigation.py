@@ -262,7 +262,7 @@ def test_episodes_on_a_map_from_recovered_poses_are_scored_in_that_map_s_world(l
     for k in (0, len(truth) // 2):
         expect = np.asarray(rnrmap.info["gravity"]["T"]) @ move @ truth.poses[k]
         assert np.allclose((T @ truth.poses[k])[:3, 3], expect[:3, 3], atol=0.02)
-    with pytest.raises(UserInputError, match="without ground truth"):
+    with pytest.raises(UserInputError, match="could not be fitted"):
         ground_truth_to_map({**rnrmap.info, "ground_truth_fit": None}, tmp_path / "m.rnrmap")
 
 
