@@ -84,7 +84,13 @@ def test_connect_streams_the_recording_to_a_running_viewer(sample_session, cli, 
         code, _, err = cli("build-map", sample_session, "--out", tmp_path / "m.rnrmap", "--every", "6",
                            "--connect", f"rerun+http://127.0.0.1:{port}/proxy")
         assert code == 0, err
-        time.sleep(1.0)
+        deadline, size = time.time() + 20, -1
+        while time.time() < deadline:  # until the listener has written all it received
+            time.sleep(1.0)
+            now = received.stat().st_size if received.exists() else 0
+            if now and now == size:
+                break
+            size = now
     finally:
         os.killpg(server.pid, signal.SIGINT)
         server.wait(timeout=20)
@@ -117,13 +123,21 @@ def test_the_served_web_viewer_shows_the_session_in_headless_chromium(sample_ses
             if "open http://127.0.0.1" in line:
                 url = line.split("open ", 1)[1].strip()
         assert url is not None
-        shot = cv2.imread(str(screenshot(url, tmp_path / "viewer.png", wait_s=25)))
+        shot = cv2.imread(str(screenshot(url, tmp_path / "viewer.png", wait_s=15, timeout_s=120,
+                                         until=lambda png: _shows_data(cv2.imdecode(np.frombuffer(png, np.uint8), 1)))))
     finally:
         os.killpg(proc.pid, signal.SIGINT)
         proc.wait(timeout=20)
+    assert _shows_data(shot), "the viewer never showed the session (loading page or an empty viewer)"
+
+
+def _shows_data(shot) -> bool:
+    """Many colours, and a textured colour panel (the session blueprint's top right): the session's images."""
+    import numpy as np
+
     colours = len(np.unique((shot // 16).reshape(-1, 3), axis=0))
-    right = shot[60: shot.shape[0] // 2, shot.shape[1] * 2 // 3:]  # the colour panel of the session blueprint
-    assert colours > 300 and right.std() > 30, (colours, right.std())
+    right = shot[60: shot.shape[0] // 2, shot.shape[1] * 2 // 3:]
+    return colours > 300 and float(right.std()) > 30
 
 
 def test_connect_takes_a_rerun_url_or_says_what_it_expects(sample_session, cli, tmp_path):

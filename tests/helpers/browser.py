@@ -17,6 +17,7 @@ import tempfile
 import time
 import urllib.request
 from pathlib import Path
+from typing import Callable
 
 
 def chromium() -> str | None:
@@ -29,8 +30,10 @@ def _free_port() -> int:
         return s.getsockname()[1]
 
 
-def screenshot(url: str, out: Path, wait_s: float = 25.0, size: tuple[int, int] = (1400, 850)) -> Path:
-    """Load `url`, wait `wait_s` seconds, write a PNG of the viewport to `out`."""
+def screenshot(url: str, out: Path, wait_s: float = 25.0, size: tuple[int, int] = (1400, 850),
+               until: Callable[[bytes], bool] | None = None, timeout_s: float = 120.0) -> Path:
+    """Load `url`, wait `wait_s` seconds, write a PNG of the viewport to `out`. With `until`, keep taking
+    screenshots every few seconds (up to `timeout_s`) until one satisfies it: a slow machine loads later."""
     import websocket  # websocket-client
 
     exe = chromium()
@@ -57,11 +60,18 @@ def screenshot(url: str, out: Path, wait_s: float = 25.0, size: tuple[int, int] 
             ws = websocket.create_connection(target["webSocketDebuggerUrl"], timeout=60, suppress_origin=True)
             ws.send(json.dumps({"id": 1, "method": "Page.navigate", "params": {"url": url}}))
             time.sleep(wait_s)
-            ws.send(json.dumps({"id": 2, "method": "Page.captureScreenshot", "params": {"format": "png"}}))
+            start, shot_id = time.time(), 1
             while True:
-                msg = json.loads(ws.recv())
-                if msg.get("id") == 2:
+                shot_id += 1
+                ws.send(json.dumps({"id": shot_id, "method": "Page.captureScreenshot", "params": {"format": "png"}}))
+                while True:
+                    msg = json.loads(ws.recv())
+                    if msg.get("id") == shot_id:
+                        break
+                png = base64.b64decode(msg["result"]["data"])
+                if until is None or until(png) or time.time() - start > timeout_s:
                     break
+                time.sleep(3.0)
             ws.close()
         finally:
             proc.terminate()
@@ -70,7 +80,7 @@ def screenshot(url: str, out: Path, wait_s: float = 25.0, size: tuple[int, int] 
             except subprocess.TimeoutExpired:
                 proc.kill()
     out = Path(out)
-    out.write_bytes(base64.b64decode(msg["result"]["data"]))
+    out.write_bytes(png)
     return out
 
 
