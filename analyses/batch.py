@@ -17,6 +17,7 @@ from multiprocessing import get_context
 from typing import Any, Callable
 
 from recorders.errors import UserInputError
+from recorders.progress import progress
 
 
 @dataclass(frozen=True)
@@ -42,6 +43,7 @@ class BatchConfig:
     workers: int = 1  # local processes; 1 runs the tasks in this process, one after another
     ray: str | None = None  # a Ray cluster's address, or "auto" for a local Ray
     threads: int | None = None  # torch threads per task; None: the machine's CPUs shared among the workers
+    progress: bool = False  # a bar over the finished tasks (the command line asks unless --json)
 
     def threads_per_task(self) -> int:
         import os
@@ -73,13 +75,14 @@ def run_tasks(tasks: list[Task], config: BatchConfig = BatchConfig()) -> list[Ou
         raise UserInputError(None, "--workers must be at least 1")
     threads = config.threads_per_task()
     if config.ray is not None:
-        return _on_ray(tasks, config.ray, threads)
+        return _on_ray(tasks, config.ray, threads, config.progress)
     if config.workers == 1 or len(tasks) <= 1:
         return [run_task(t, threads) for t in tasks]
     # spawn, not fork: torch's thread pools and open MCAP readers do not survive a fork
     with ProcessPoolExecutor(max_workers=config.workers, mp_context=get_context("spawn")) as pool:
         futures = [pool.submit(run_task, t, threads) for t in tasks]
-        return [_collect(t, f.result) for t, f in zip(tasks, futures)]
+        return [_collect(t, f.result) for t, f in progress(list(zip(tasks, futures)), len(tasks), "tasks",
+                                                            config.progress)]
 
 
 def _collect(task: Task, result: Callable[[], Outcome]) -> Outcome:
@@ -90,7 +93,7 @@ def _collect(task: Task, result: Callable[[], Outcome]) -> Outcome:
         return Outcome(task.name, error=f"its worker died ({type(exc).__name__}: {exc})")
 
 
-def _on_ray(tasks: list[Task], address: str, threads: int) -> list[Outcome]:
+def _on_ray(tasks: list[Task], address: str, threads: int, show: bool = False) -> list[Outcome]:
     try:
         import ray
     except ImportError:
@@ -108,7 +111,7 @@ def _on_ray(tasks: list[Task], address: str, threads: int) -> list[Outcome]:
         # one CPU reserved per task (a node smaller than this machine still takes tasks); torch uses `threads`
         remote = ray.remote(num_cpus=1)(run_task)
         refs = [remote.remote(t, threads) for t in tasks]
-        return [_collect(t, lambda r=r: ray.get(r)) for t, r in zip(tasks, refs)]
+        return [_collect(t, lambda r=r: ray.get(r)) for t, r in progress(list(zip(tasks, refs)), len(tasks), "tasks", show)]
     finally:
         if started_here:
             ray.shutdown()

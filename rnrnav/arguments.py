@@ -50,7 +50,7 @@ def batch_config(args: argparse.Namespace):
 
     if args.workers < 1:
         raise UserInputError(None, f"--workers must be at least 1, got {args.workers}")
-    return BatchConfig(args.workers, args.ray, args.threads)
+    return BatchConfig(args.workers, args.ray, args.threads, progress=not getattr(args, "json", False))
 
 
 def add_rerun_arguments(p: argparse.ArgumentParser, rrd_help: str, with_rrd: bool = True) -> None:
