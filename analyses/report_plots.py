@@ -5,6 +5,7 @@ the Markdown twin can link it."""
 
 from __future__ import annotations
 
+import functools
 import io
 from dataclasses import dataclass
 from pathlib import Path
@@ -41,6 +42,7 @@ def _slug(text: str) -> str:
     return "".join(c if c.isalnum() or c in "-_" else "_" for c in text)
 
 
+@functools.lru_cache(maxsize=16)  # several runs on one map read it once
 def _occupancy(map_path: str | None) -> tuple[np.ndarray, tuple[float, float, float, float]] | None:
     """The map's occupancy (0 unknown, 1 free, 2 occupied) and its extent in metres, or None without the map."""
     if not map_path or not Path(map_path).exists():

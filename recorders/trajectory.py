@@ -74,7 +74,3 @@ def interpolate_many(T0: np.ndarray, T1: np.ndarray, alpha: np.ndarray) -> np.nd
     out[:, :3, 3] = T0[:, :3, 3] + alpha[:, None] * (T1[:, :3, 3] - T0[:, :3, 3])
     return out
 
-
-def interpolate(T0: np.ndarray, T1: np.ndarray, alpha: float) -> np.ndarray:
-    """One pose part `alpha` in [0, 1] of the way from T0 to T1."""
-    return interpolate_many(np.asarray(T0, float)[None], np.asarray(T1, float)[None], np.array([alpha]))[0]

@@ -8,7 +8,7 @@ from hypothesis import strategies as st
 
 from recorders import geometry
 from recorders.session.associate import associate
-from recorders.trajectory import Trajectory, interpolate
+from recorders.trajectory import Trajectory, interpolate_many
 
 MS = 1_000_000
 
@@ -51,7 +51,7 @@ def _yaw_pose(x: float, yaw: float) -> np.ndarray:
 
 
 def test_interpolate_halfway_translation_and_rotation():
-    T = interpolate(_yaw_pose(0.0, 0.0), _yaw_pose(2.0, np.pi / 2), 0.5)
+    T = interpolate_many(_yaw_pose(0.0, 0.0)[None], _yaw_pose(2.0, np.pi / 2)[None], np.array([0.5]))[0]
     assert np.allclose(T[:3, 3], [1.0, 0, 0])
     assert np.isclose(geometry.yaw_of(T), np.pi / 4)
 
