@@ -21,7 +21,7 @@ import torch
 from analyses import render_baselines as baselines
 from analyses.batch import BatchConfig
 from analyses.image_metrics import ImageMetrics
-from analyses.render_report import summary_details, table_markdown, write_grid_png, write_metrics_json
+from analyses.render_report import refined_key, summary_details, table_markdown, write_grid_png, write_metrics_json
 from recorders.errors import UserInputError
 from recorders.session.reader import SessionReader
 from workbench.mapping import aligned, map_from_frames, posed_frames, to_tensors
@@ -30,7 +30,8 @@ from recorders.progress import progress
 from workbench.provenance import checkpoint_identity, machine
 from workbench.rnrmap.checkpoint import load_checkpoint, shipped
 from workbench.rnrmap.config import VARIANTS
-from workbench.rnrmap.registration import MapFrame
+from workbench.rnrmap.refinement import RefineConfig, refine_map
+from workbench.rnrmap.registration import MapFrame, normalized
 
 
 @dataclass(frozen=True)
@@ -45,6 +46,7 @@ class EvalRenderConfig:
     grid_rows: int = 4
     gravity: str = "auto"
     progress: bool = False
+    refine_steps: int = 0  # > 0: also each variant's map refined on its Seen frames (workbench.rnrmap.refinement)
 
 
 @dataclass
@@ -88,25 +90,22 @@ def eval_render(config: EvalRenderConfig) -> EvalRenderResult:
     timings: dict[str, float] = {}
     lpips_reason = None
     n_renders = sum(len(v) for v in splits.values())
+    refined: dict[str, dict[str, dict]] = {}
+    refinement: dict[str, dict] = {}
     for variant, (model, manifest) in models.items():
         frame = MapFrame.centred_on(float(centre[0]), float(centre[1]), model.config.grid)
-        S, N, _ = map_from_frames(model, [frames[i] for i in seen], frame)
-        results[variant] = {}
+        seen_frames = [frames[i] for i in seen]
+        S, N, _ = map_from_frames(model, seen_frames, frame)
         t_r = time.perf_counter()
-        jobs = [(split, i) for split, idx in splits.items() for i in idx]
-        metrics = {split: ImageMetrics.create() for split in splits}
-        for split, i in progress(jobs, len(jobs), variant, config.progress):
-            rgb, depth, K, T = frames[i]
-            _, _, Kt, Tt = to_tensors(rgb, depth, K, T)
-            pred = model.render(S[None], N[None], frame, Kt, Tt, rgb.shape[0], rgb.shape[1])["rgb"][0]
-            pred = pred.permute(1, 2, 0).numpy()
-            metrics[split].add(pred, rgb.astype(np.float32) / 255.0)
-            if split == "full" and i in grid_idx:
-                renders.setdefault(variant, []).append((pred * 255 + 0.5).astype(np.uint8))
-        for split in splits:
-            results[variant][split] = metrics[split].summary()
-            lpips_reason = results[variant][split].get("lpips_reason")
+        results[variant] = _render_splits(model, S, N, frame, frames, splits, grid_idx, renders, variant, config.progress)
         timings[variant] = (time.perf_counter() - t_r) / n_renders
+        if config.refine_steps > 0:
+            rcfg = RefineConfig(steps=config.refine_steps)
+            fit = refine_map(model, normalized(S, N), N, frame, seen_frames, rcfg, config.progress)
+            refinement[variant] = fit.to_dict(rcfg)
+            refined[variant] = _render_splits(model, fit.M * N[None], N, frame, frames, splits, grid_idx, renders,
+                                              refined_key(variant), config.progress)
+        lpips_reason = results[variant]["full"].get("lpips_reason")
     base_results = _baselines(frames, seen, splits, grid_idx, renders)
     frames_count = {k: len(v) for k, v in splits.items()}
     extra = {"session": str(config.session), "pose_source": source, "frames_total": len(frames),
@@ -116,10 +115,31 @@ def eval_render(config: EvalRenderConfig) -> EvalRenderResult:
              "render_s_per_frame": timings, "machine": machine(),
              "checkpoint_sha256": {v: checkpoint_identity(config.checkpoints.get(v, shipped(v)))["sha256"]
                                    for v in config.variants}}
-    (out / "table.md").write_text(table_markdown(results, frames_count, baselines=base_results) + "\n")
+    if refined:
+        extra["refined"] = {v: {split: {k: m.get(k) for k in ("psnr", "ssim", "lpips")} for split, m in r.items()}
+                            for v, r in refined.items()}
+        extra["refinement"] = refinement
+    (out / "table.md").write_text(table_markdown(results, frames_count, baselines=base_results, refined=refined) + "\n")
     write_grid_png(out / "renders.png", [frames[i][0] for i in grid_idx], renders)
     write_metrics_json(out / "metrics.json", results, frames_count, extra)  # last: the run is finished
     return EvalRenderResult(out, json.loads((out / "metrics.json").read_text()), time.perf_counter() - t0)
+
+
+def _render_splits(model, S: torch.Tensor, N: torch.Tensor, frame: MapFrame, frames: list[tuple],
+                   splits: dict[str, list[int]], grid_idx: list[int], renders: dict[str, list[np.ndarray]],
+                   column: str, show_progress: bool) -> dict[str, dict]:
+    """Render the map (S, N) at every frame of each split; metric summaries per split, grid frames into `renders`."""
+    jobs = [(split, i) for split, idx in splits.items() for i in idx]
+    metrics = {split: ImageMetrics.create() for split in splits}
+    for split, i in progress(jobs, len(jobs), column, show_progress):
+        rgb, depth, K, T = frames[i]
+        _, _, Kt, Tt = to_tensors(rgb, depth, K, T)
+        pred = model.render(S[None], N[None], frame, Kt, Tt, rgb.shape[0], rgb.shape[1])["rgb"][0]
+        pred = pred.permute(1, 2, 0).numpy()
+        metrics[split].add(pred, rgb.astype(np.float32) / 255.0)
+        if split == "full" and i in grid_idx:
+            renders.setdefault(column, []).append((pred * 255 + 0.5).astype(np.uint8))
+    return {split: metrics[split].summary() for split in splits}
 
 
 def _baselines(frames: list[tuple], seen: list[int], splits: dict[str, list[int]], grid_idx: list[int],

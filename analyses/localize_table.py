@@ -17,7 +17,7 @@ from typing import Any
 
 from analyses.batch import BatchConfig, Task, run_tasks
 from recorders.errors import UserInputError, require_file
-from workbench.localization.method_names import ENCODER_OF, METHODS
+from workbench.localization.method_names import ENCODER_OF, FROM_TRUTH, METHODS
 from workbench.localization.replay import LocalizeConfig
 from workbench.mapping import BuildMapConfig
 from workbench.rnrmap.checkpoint import shipped
@@ -50,6 +50,7 @@ class TableConfig:
     kidnap_at: float | None = None
     progress: bool = False
     batch: BatchConfig = field(default_factory=BatchConfig)  # serial, local workers or Ray
+    tracking: bool = False  # also the filters from the true first pose (rows "<method>-from-truth")
 
 
 def _pairs(config: TableConfig) -> list[tuple[str, Path, Path]]:
@@ -90,10 +91,12 @@ def localize_table(config: TableConfig) -> dict[str, Any]:
                    if not o.ok}
     jobs: list[tuple[str, str, Task | None, dict[str, Any] | None]] = []  # label, name, task or finished metrics
     for label, _, session in pairs:
-        runs_of = [(m, m, None) for m in config.methods]
+        runs_of = [(m, m, None, False) for m in config.methods]
+        if config.tracking:
+            runs_of += [(m, m + FROM_TRUTH, None, True) for m in ("rnrmap-pf", "rnrmap++-pf") if m in config.methods]
         if config.kidnap_at is not None:
-            runs_of.append(("rnrmap++-pf", "rnrmap++-pf-kidnap", config.kidnap_at))
-        for method, name, kidnap in runs_of:
+            runs_of.append(("rnrmap++-pf", "rnrmap++-pf-kidnap", config.kidnap_at, False))
+        for method, name, kidnap, from_truth in runs_of:
             run_dir = out / "runs" / label / name
             map_path = map_paths[(label, ENCODER_OF.get(method, "rnrmap++"))]
             if map_path in failed_maps:
@@ -105,6 +108,7 @@ def localize_table(config: TableConfig) -> dict[str, Any]:
                 max_frames = None if config.max_frames is None else max(2, config.max_frames // (every // config.every))
                 cfg = LocalizeConfig(session, map_path, run_dir, method,
                                      every, seed=config.seed, max_frames=max_frames, kidnap_at=kidnap, overwrite=True,
+                                     start_from_truth=from_truth,
                                      progress=config.progress and config.batch.workers == 1 and config.batch.ray is None)
                 jobs.append((label, name, Task(f"{label} {name}", "workbench.localization.replay:localize",
                                                {"config": cfg}), None))
@@ -140,6 +144,8 @@ def markdown(runs: list[dict[str, Any]], config: TableConfig) -> str:
                 continue
             name, *paper = PAPER_TABLE_II[r["method"]]
             paper_txt = "—" if paper[0] is None else f"{paper[0]:.3f} / {paper[1]:.1f} / {paper[2]:.1f}"
+            if r["name"].endswith(FROM_TRUTH):
+                name += ", from the true start"
             if r["name"].endswith("-kidnap"):
                 k = r.get("kidnap", {})
                 rec = k.get("frames_to_recover")

@@ -22,7 +22,15 @@ from workbench.rnrmap.config import VARIANT_TABLE
 VARIANTS: tuple[tuple[str, str, bool, bool], ...] = tuple((k, *v) for k, v in VARIANT_TABLE.items())
 VARIANT_KEYS = tuple(VARIANT_TABLE)
 BASELINE_LABELS = {"mean-colour": "Mean colour", "nearest-seen": "Nearest Seen (reprojected)"}
-VARIANT_LABELS = {**{k: v[0] for k, v in VARIANT_TABLE.items()}, **BASELINE_LABELS}
+
+
+def refined_key(variant: str) -> str:
+    """The name of a variant's map refined on its Seen frames (render grid column, report row)."""
+    return f"{variant} refined"
+
+
+REFINED_LABELS = {refined_key(k): f"{v[0]}, map refined" for k, v in VARIANT_TABLE.items()}
+VARIANT_LABELS = {**{k: v[0] for k, v in VARIANT_TABLE.items()}, **REFINED_LABELS, **BASELINE_LABELS}
 SPLITS = ("seen", "full")
 METRICS = ("psnr", "ssim", "lpips")
 DECIMALS = {"psnr": 2, "ssim": 3, "lpips": 3}
@@ -135,9 +143,11 @@ def table_markdown(
     frames: Mapping[str, int],
     paper: bool = True,
     baselines: Mapping[str, Mapping[str, Mapping[str, Any]]] | None = None,
+    refined: Mapping[str, Mapping[str, Mapping[str, Any]]] | None = None,
 ) -> str:
     """Table I as Markdown: one row per variant in the paper's order, Weight / PE check marks, then
-    PSNR / SSIM / LPIPS for Seen and Full ('n/a' where null); optionally the paper's figures below."""
+    PSNR / SSIM / LPIPS for Seen and Full ('n/a' where null); the refined maps' rows (if any) and the
+    baselines' below them; optionally the paper's figures."""
     _check_names(variants)
     arrows = {"psnr": "PSNR ↑", "ssim": "SSIM ↑", "lpips": "LPIPS ↓"}
     header = ["Method", "Weight", "PE"] + [f"{s.capitalize()} {arrows[m]}" for s in SPLITS for m in METRICS]
@@ -150,6 +160,11 @@ def table_markdown(
         cells = [label, "✓" if weight else "", "✓" if pe else ""]
         cells += [_fmt(_metric(splits.get(s), m), m) for s in SPLITS for m in METRICS]
         lines.append("| " + " | ".join(cells) + " |")
+    for key, label, weight, pe in VARIANTS:
+        if key in (refined or {}):
+            cells = [REFINED_LABELS[refined_key(key)], "✓" if weight else "", "✓" if pe else ""]
+            cells += [_fmt(_metric(refined[key].get(s), m), m) for s in SPLITS for m in METRICS]
+            lines.append("| " + " | ".join(cells) + " |")
     for key, splits in (baselines or {}).items():
         cells = [f"*{BASELINE_LABELS.get(key, key)}* (baseline)", "", ""]
         cells += [_fmt(_metric(splits.get(s), m), m) for s in SPLITS for m in METRICS]

@@ -11,8 +11,9 @@ import pandas as pd
 
 from analyses.localize_table import PAPER_TABLE_II
 from analyses.navigate_table import DEPTH_CHECK, ORACLE, PAPER_TABLE_III
-from analyses.render_report import VARIANT_LABELS
+from analyses.render_report import VARIANT_LABELS, refined_key
 from analyses.run_loading import Run
+from workbench.localization.method_names import FROM_TRUTH
 
 
 
@@ -20,8 +21,9 @@ def render_rows(runs: list[Run]) -> pd.DataFrame:
     """eval-render runs: session, method (a variant or a baseline), baseline?, split, metric, value."""
     rows: list[dict[str, Any]] = []
     for run in runs:
-        for group, is_base in (("variants", False), ("baselines", True)):
+        for group, is_base in (("variants", False), ("refined", False), ("baselines", True)):
             for method, splits in run.metrics.get(group, {}).items():
+                method = refined_key(method) if group == "refined" else method
                 if all(v is None for figures in splits.values() for v in figures.values()):
                     continue  # a variant the run did not evaluate (eval-render keeps every key, null)
                 for split, figures in splits.items():
@@ -101,8 +103,12 @@ def table_ii(df: pd.DataFrame) -> pd.DataFrame:
     for method in order:
         sub = per_session[per_session["method"] == method]
         name, *paper = PAPER_TABLE_II.get(method, (method, None, None, None))
-        if method.endswith("-kidnap"):
-            name = PAPER_TABLE_II.get(method[: -len("-kidnap")], (method,))[0] + ", kidnapped"
+        base, notes = method, []
+        for suffix, note in (("-kidnap", "kidnapped"), (FROM_TRUTH, "from the true start")):
+            if base.endswith(suffix):
+                base, notes = base[: -len(suffix)], [note] + notes
+        if notes:
+            name = ", ".join([PAPER_TABLE_II.get(base, (base,))[0]] + notes)
             paper = [None] * 3
         out.append({"Method": name, "Sessions": sub["session"].nunique(),
                     "E_dist (m)": _mean_std(sub["e_dist_m"], 3), "E_ori (deg)": _mean_std(sub["e_ori_deg"], 1),

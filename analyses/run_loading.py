@@ -38,7 +38,11 @@ class Run:
             from analyses.navigate_table import row_key
 
             return row_key(self.metrics)
-        return str(self.metrics.get("method", "")) + ("-kidnap" if self.metrics.get("kidnap") else "")
+        from workbench.localization.method_names import FROM_TRUTH, GLOBAL_START
+
+        method = str(self.metrics.get("method", ""))
+        tracked = method in GLOBAL_START and self.metrics.get("start") == "ground truth"
+        return method + (FROM_TRUTH if tracked else "") + ("-kidnap" if self.metrics.get("kidnap") else "")
 
     @property
     def slug(self) -> str:

@@ -73,12 +73,19 @@ def test_the_shipped_filter_finds_the_robot_from_a_global_start_and_tracks_it(ja
 def test_localize_table_writes_the_table_ii_analog(jackal, cli, tmp_path):
     code, out, err = cli("localize-table", jackal["session"], "--out", tmp_path / "t", "--every", "10",
                          "--max-frames", "3", "--render-every", "2", "--methods", "odometry", "rnrmap++", "rnrmap-pf",
-                         "--json")
+                         "--tracking", "--json")
     assert code == 0, err
     md = (tmp_path / "t" / "localize_table.md").read_text()
-    for name in ("Odometry alone", "RNR-Map++", "RNR-Map w/ PF", "0.156 / 5.8 / 95.7"):
+    for name in ("Odometry alone", "RNR-Map++", "RNR-Map w/ PF", "0.156 / 5.8 / 95.7", "RNR-Map w/ PF, from the true start"):
         assert name in md
-    assert len(json.loads((tmp_path / "t" / "localize_table.json").read_text())["runs"]) == 3
+    runs = {r["name"]: r for r in json.loads((tmp_path / "t" / "localize_table.json").read_text())["runs"]}
+    assert set(runs) == {"odometry", "rnrmap++", "rnrmap-pf", "rnrmap-pf-from-truth"}
+    assert runs["rnrmap-pf"]["start"] == "global" and runs["rnrmap-pf-from-truth"]["start"] == "ground truth"
+    # the report keeps the tracked filter apart from the globally started one, beside odometry alone
+    code, out, err = cli("report", tmp_path / "t", "--out", tmp_path / "rep", "--json")
+    assert code == 0, err
+    t2 = {r["Method"] for r in json.loads(Path(json.loads(out)["json"]).read_text())["tables"]["table_ii"]}
+    assert {"RNR-Map w/ PF", "RNR-Map w/ PF, from the true start", "Odometry alone (baseline)"} <= t2
 
 
 def _one_line_error(cli, *args) -> str:
@@ -105,6 +112,9 @@ def test_localize_refuses_bad_input_in_one_line(jackal, cli, tmp_path):
     assert "gravity" in err
     (tmp_path / "junk.rnrmap").write_bytes(b"not a map")
     _one_line_error(cli, "localize", s, "--map", tmp_path / "junk.rnrmap", "--out", tmp_path / "e")
+    err = _one_line_error(cli, "localize", s, "--map", mpp, "--out", tmp_path / "g", "--start", "0", "0", "0",
+                          "--start-from-truth")
+    assert "exclude each other" in err
     err = _one_line_error(cli, "localize", s, "--map", mpp, "--out", tmp_path / "f", "--kidnap-at", "100")
     assert "outside" in err
     assert not (tmp_path / "f" / "metrics.json").exists()

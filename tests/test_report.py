@@ -130,3 +130,15 @@ def test_a_kidnapped_replay_is_its_own_row_and_not_a_baseline(tmp_path):
     assert t2["RNR-Map++ w/ PF (RNR-Nav), kidnapped"]["E_dist (m)"] == "3.000"
     assert t2["Odometry alone (baseline)"]["E_dist (m)"] == "0.300"  # not averaged with the kidnapped 9.0
     assert runs[0].slug != runs[1].slug
+
+
+def test_a_refined_map_is_its_own_table_i_row_beside_the_encoders(tmp_path):
+    from analyses.report_tables import render_rows, table_i
+    from analyses.run_loading import Run
+
+    figures = lambda p: {"seen": {"psnr": p, "ssim": 0.5, "lpips": None}, "full": {"psnr": p, "ssim": 0.5, "lpips": None}}  # noqa: E731
+    m = {"variants": {"rnrmap++": figures(14.6)}, "refined": {"rnrmap++": figures(15.9)},
+         "baselines": {"mean-colour": figures(14.3)}, "session": "/d/teddy.mcap", "frames": {"seen": 2, "full": 2}}
+    t1 = {r["Method"]: r for r in table_i(render_rows([Run("eval-render", tmp_path / "e", m)])).to_dict(orient="records")}
+    assert t1["RNR-Map++"]["Full PSNR"] == "14.60" and t1["RNR-Map++, map refined"]["Full PSNR"] == "15.90"
+    assert list(t1) == ["RNR-Map++", "RNR-Map++, map refined", "Mean colour (baseline)"]

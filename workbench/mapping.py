@@ -38,6 +38,7 @@ class BuildMapConfig:
     gravity: str = "auto"  # "auto": estimate the z-up, floor-at-0 world; "keep": the pose source is that already
     progress: bool = False
     connect: str | None = None  # also stream the map view to the Rerun viewer at this address
+    refine_steps: int = 0  # > 0: the codes fitted to the frames by rendering (workbench.rnrmap.refinement)
 
 
 @dataclass
@@ -49,12 +50,13 @@ class BuildMapResult:
     ms_per_frame: float
     gravity: dict[str, Any]
     points_outside_share: float  # depth points that fell outside the map's extent (dropped from M and occupancy)
+    refinement: dict[str, Any] | None = None
 
     def to_dict(self) -> dict[str, Any]:
         return {"path": str(self.path), "frames": self.frames, "cells_observed": self.cells_observed,
                 "wall_s": round(self.wall_s, 3), "ms_per_frame": round(self.ms_per_frame, 2),
                 "gravity": {k: v for k, v in self.gravity.items() if k != "T"},
-                "points_outside_share": round(self.points_outside_share, 4)}
+                "points_outside_share": round(self.points_outside_share, 4), "refinement": self.refinement}
 
     def warnings(self) -> list[str]:
         if self.points_outside_share > 0.01:
@@ -136,6 +138,8 @@ def build_map(config: BuildMapConfig) -> BuildMapResult:
         raise UserInputError(out, "already exists (pass --force to overwrite it)")
     if config.every < 1:
         raise UserInputError(None, "--every must be at least 1")
+    if config.refine_steps < 0:
+        raise UserInputError(None, "--refine must be 0 (off) or a number of steps")
     model, manifest = load_model(config.model)
     t0 = time.perf_counter()
     with SessionReader(config.session) as reader:
@@ -160,11 +164,18 @@ def build_map(config: BuildMapConfig) -> BuildMapResult:
     frame = MapFrame.centred_on(float(centre[0]), float(centre[1]), model.config.grid)
     S, N, spent = map_from_frames(model, frames, frame, config.progress)
     occ, occ_origin = occupancy_from_points(points, frame)
-    rnr = RNRMap(normalized(S, N), N, frame, torch.from_numpy(occ), occ_origin, OCC_RESOLUTION_M, {
+    M, refinement = normalized(S, N), None
+    if config.refine_steps > 0:
+        from workbench.rnrmap.refinement import RefineConfig, refine_map
+
+        rcfg = RefineConfig(steps=config.refine_steps)
+        fit = refine_map(model, M, N, frame, frames, rcfg, config.progress)
+        M, refinement = fit.M, fit.to_dict(rcfg)
+    rnr = RNRMap(M, N, frame, torch.from_numpy(occ), occ_origin, OCC_RESOLUTION_M, {
         "variant": model.config.variant, "model_sha256": model_hash(manifest), "model_config": model.config.to_json(),
         "pose_source": source, "session": str(config.session), "frames": len(frames), "every": config.every,
         "gravity": alignment.to_dict(), "camera": camera, "session_path": str(Path(config.session).resolve()),
-        "ground_truth_fit": truth_fit})
+        "ground_truth_fit": truth_fit, "refinement": refinement})
     rnr.save(out)
     if config.rrd is not None:
         from recorders import rerun_bridge
@@ -176,7 +187,7 @@ def build_map(config: BuildMapConfig) -> BuildMapResult:
         rerun_bridge.log_trajectory(rec, source, np.array(cams))
         rerun_bridge.close(rec)
     return BuildMapResult(out, len(frames), int((N > 0).sum()), time.perf_counter() - t0, 1000 * spent / len(frames),
-                          alignment.to_dict(), outside_share(points, frame))
+                          alignment.to_dict(), outside_share(points, frame), refinement)
 
 
 def pca_rgb(M: torch.Tensor, N: torch.Tensor) -> np.ndarray:

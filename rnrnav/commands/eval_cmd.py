@@ -26,6 +26,9 @@ def register(sub: argparse._SubParsersAction) -> None:
     e.add_argument("--pose-source", default="auto", help="ground_truth, a recovered source, or auto")
     e.add_argument("--gravity", choices=("auto", "keep"), default="auto",
                    help="auto: find up and the floor from the data; keep: the poses are already z-up, floor at 0")
+    e.add_argument("--refine", type=int, default=0, metavar="STEPS",
+                   help="also refine each variant's map on its Seen frames for STEPS steps (decoder frozen) and "
+                   "score it as its own row; 0: off")
     add_batch_arguments(e)
     e.add_argument("--json", action="store_true", help="print metrics.json instead of the table")
     e.set_defaults(run=run)
@@ -42,7 +45,10 @@ def run(args: argparse.Namespace) -> int:
         k, v = item.split("=", 1)
         checkpoints[k] = Path(v)
     config = EvalRenderConfig(args.sessions[0], args.out, tuple(args.variants), checkpoints, max_frames=args.max_frames,
-                              pose_source=args.pose_source, gravity=args.gravity, progress=not args.json)
+                              pose_source=args.pose_source, gravity=args.gravity, progress=not args.json,
+                              refine_steps=args.refine)
+    if args.refine < 0:
+        raise UserInputError(None, "--refine must be 0 (off) or a number of steps")
     if len(args.sessions) > 1:
         from analyses.eval_render import eval_render_sessions
 

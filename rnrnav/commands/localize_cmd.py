@@ -33,6 +33,9 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--start", type=float, nargs=3, metavar=("X", "Y", "YAW"),
                    help="start pose in the map's world (m, m, rad); default: global search for the filters, "
                    "the true first pose for odometry and optim")
+    p.add_argument("--start-from-truth", action="store_true",
+                   help="start the filters at the true first pose, where odometry alone starts (tracking, not a "
+                   "global search)")
     p.add_argument("--kidnap-at", type=float, metavar="T", help="teleport the robot once, T seconds into the run")
     p.add_argument("--angles", type=int, help="R, discrete headings (default: the localizer's, 36)")
     p.add_argument("--pose-source", default="auto", help="what the estimate is scored against")
@@ -58,6 +61,8 @@ def register(sub: argparse._SubParsersAction) -> None:
     t.add_argument("--max-frames", type=int, help="at most this many frames per session")
     t.add_argument("--seed", type=int, default=0)
     t.add_argument("--kidnap-at", type=float, metavar="T", help="also run rnrmap++-pf kidnapped T seconds in")
+    t.add_argument("--tracking", action="store_true",
+                   help="also run the filters from the true first pose (where odometry alone starts) as rows of their own")
     t.add_argument("--force", action="store_true", help="redo runs that already have metrics.json")
     add_batch_arguments(t)
     t.add_argument("--json", action="store_true")
@@ -70,7 +75,8 @@ def run(args: argparse.Namespace) -> int:
     m = localize(LocalizeConfig(args.session, args.map, args.out, args.method, args.every, args.localizer, args.encoder,
                                 args.odom_noise, args.seed, tuple(args.start) if args.start else None, args.kidnap_at,
                                 args.angles, args.max_frames, args.pose_source, not args.no_rrd, args.force,
-                                progress=not args.json, rrd_path=args.rrd, connect=check_connect(args.connect)))
+                                progress=not args.json, rrd_path=args.rrd, connect=check_connect(args.connect),
+                                start_from_truth=args.start_from_truth))
 
     def text() -> str:
         line = (f"{m['method']} on {Path(m['session']).name}: {m['frames']} frames, position error {m['e_dist_m']:.3f} m, "
@@ -93,7 +99,7 @@ def run_table(args: argparse.Namespace) -> int:
 
     result = localize_table(TableConfig(tuple(args.sessions), args.out, args.protocol, tuple(args.methods), args.every,
                                         args.render_every, args.max_frames, args.seed, args.force, args.kidnap_at,
-                                        progress=not args.json, batch=batch_config(args)))
+                                        progress=not args.json, batch=batch_config(args), tracking=args.tracking))
     print_result(args.json, result, lambda: f"wrote {result['markdown']} ({len(result['runs'])} runs)")
     for failure in result["failed"]:  # the table lists them too; the other sessions finished
         print(f"rnrnav localize-table: failed: {failure}", file=sys.stderr)

@@ -19,12 +19,15 @@ MAX_PARTICLES = 500  # the paper's
 class MotionNoise:
     """The odometry motion model of Probabilistic Robotics (AMCL's 'diff' model): alpha1 rotation from
     rotation, alpha2 rotation from translation, alpha3 translation from translation, alpha4 translation
-    from rotation; plus a floor so a standing robot's cloud keeps some spread."""
+    from rotation; plus a floor so a standing robot's cloud keeps some spread. AMCL's 0.2 let the cloud
+    spread 45 % of each step's travel; on a held-out training apartment (tune_30, every 6th frame) 0.05
+    tracked best: 0.118 m against 0.154 m (0.2) and 0.146 m (0.02) from the true start, 0.120 m from a
+    global start (0.145 m with 0.2), odometry alone 0.327 m."""
 
-    alpha1: float = 0.2
-    alpha2: float = 0.2
-    alpha3: float = 0.2
-    alpha4: float = 0.2
+    alpha1: float = 0.05
+    alpha2: float = 0.05
+    alpha3: float = 0.05
+    alpha4: float = 0.05
     min_xy_m: float = 0.01
     min_yaw_rad: float = math.radians(0.5)
 

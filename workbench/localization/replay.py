@@ -27,7 +27,7 @@ from recorders.trajectory import Trajectory
 from recorders.sources.text_formats import write_tum_trajectory
 from workbench.localization.checkpoint import load_localizer, shipped_localizer
 from workbench.localization.localizer import CorrelationLocalizer
-from workbench.localization.method_names import DEFAULT_ODOM_NOISE, ENCODER_OF, METHODS
+from workbench.localization.method_names import DEFAULT_ODOM_NOISE, ENCODER_OF, GLOBAL_START, METHODS
 from workbench.localization.methods import (CorrelationArgmax, CorrelationFilter, LocNeRF,
                                             Observation, OdometryOnly, RenderOptimization, free_area_m2)
 from workbench.localization.particle_filter import particle_count
@@ -66,6 +66,7 @@ class LocalizeConfig:
     progress: bool = False
     rrd_path: Path | None = None  # None: RUN/localize.rrd
     connect: str | None = None  # also stream to the Rerun viewer at this address
+    start_from_truth: bool = False  # start at the true first pose (as odometry alone does), not a global search
 
 
 @dataclass
@@ -238,7 +239,9 @@ def _localize(config: LocalizeConfig) -> dict[str, Any]:
     rng = np.random.default_rng(config.seed)
     torch.manual_seed(config.seed)
     method = make_method(config, rnrmap, encoder, rng)
-    global_start = config.method in ("rnrmap", "rnrmap++", "rnrmap-pf", "rnrmap++-pf", "locnerf")
+    if config.start is not None and config.start_from_truth:
+        raise UserInputError(None, "--start and --start-from-truth exclude each other")
+    global_start = config.method in GLOBAL_START and not config.start_from_truth
     prior = np.array(config.start) if config.start is not None else (None if global_start else replay.truth[0])
     out.mkdir(parents=True, exist_ok=True)
     rec = None

@@ -100,8 +100,16 @@ def example_loss(model: torch.nn.Module, batch: dict[str, torch.Tensor], cfg: Mo
     h, w = batch["tgt_rgb"].shape[-2:]
     out = model(batch["ctx_rgb"], batch["ctx_depth"], batch["ctx_K"], batch["ctx_T"], batch["tgt_K"], batch["tgt_T"],
                 h, w, frame, batch["tgt_depth"])
-    rgb_loss = F.l1_loss(out["rgb"], batch["tgt_rgb"])
-    d_obs = ray_depth(batch["tgt_depth"], out["depth"].shape[1], out["depth"].shape[2])
+    loss, stats = render_loss(out, batch["tgt_rgb"], batch["tgt_depth"], cfg, depth_weight, free_space_weight)
+    return loss, stats, out
+
+
+def render_loss(out: dict[str, torch.Tensor], tgt_rgb: torch.Tensor, tgt_depth: torch.Tensor, cfg: ModelConfig,
+                depth_weight: float, free_space_weight: float = 0.0) -> tuple[torch.Tensor, dict[str, float]]:
+    """L1 colour + depth_weight x L1 depth (/ far) + free_space_weight x rendering weight in front of the
+    observed surface: what training and per-map refinement both minimise."""
+    rgb_loss = F.l1_loss(out["rgb"], tgt_rgb)
+    d_obs = ray_depth(tgt_depth, out["depth"].shape[1], out["depth"].shape[2])
     valid = d_obs > 0
     d_loss = (out["depth"] - d_obs).abs()[valid].mean() / cfg.far_m if valid.any() else rgb_loss * 0
     loss = rgb_loss + depth_weight * d_loss
@@ -109,8 +117,8 @@ def example_loss(model: torch.nn.Module, batch: dict[str, torch.Tensor], cfg: Mo
         in_front = out["t"] < (d_obs - FREE_SPACE_MARGIN_M)[..., None]
         loss = loss + free_space_weight * (out["weights"] * in_front).sum(-1)[valid].mean()
     with torch.no_grad():
-        psnr = -10 * math.log10(max(1e-10, F.mse_loss(out["rgb"], batch["tgt_rgb"]).item()))
-    return loss, {"loss": loss.item(), "rgb_l1": rgb_loss.item(), "depth_l1": float(d_loss.detach()), "psnr": psnr}, out
+        psnr = -10 * math.log10(max(1e-10, F.mse_loss(out["rgb"], tgt_rgb).item()))
+    return loss, {"loss": loss.item(), "rgb_l1": rgb_loss.item(), "depth_l1": float(d_loss.detach()), "psnr": psnr}
 
 
 def train_autoencoder(config: TrainConfig) -> TrainResult:
