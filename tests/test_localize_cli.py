@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import math
 from pathlib import Path
 
 import numpy as np
@@ -135,9 +136,13 @@ def test_train_localizer_resumes_and_refuses_evaluation_sessions(jackal, cli, tm
     code, o, err = cli(*args, "--steps", "2")
     assert code == 0, err
     code, o, err = cli(*args, "--steps", "3")
-    assert code == 0, err and json.loads(o)["resumed_from"] == 2
+    assert code == 0, err
+    assert json.loads(o)["resumed_from"] == 2
     lines = (out / "loss.csv").read_text().splitlines()
     assert [ln.split(",")[0] for ln in lines[1:]] == ["1", "2", "3"]
+    code, o, err = cli(*args, "--steps", "3")  # a finished run asked again: its checkpoint keeps the logged figures
+    assert code == 0, err
+    assert json.loads(o)["resumed_from"] == 3 and math.isfinite(json.loads(o)["final"]["loss"])
     from workbench.localization.checkpoint import load_localizer
 
     net, manifest = load_localizer(out)

@@ -202,13 +202,20 @@ def train_localizer(config: LocalizerTrainConfig) -> dict[str, Any]:
             tmp.replace(state_path)
             log.flush()
     log.close()
-    tail = window[-50:] or [{"loss": float("nan"), "err_m": float("nan"), "err_deg": float("nan")}]
+    tail = window[-50:] or logged_tail(out / "loss.csv", 50)  # a finished run resumed: what its log says
     final = {k: round(float(np.mean([w[k] for w in tail])), 4) for k in tail[0]}
     save_localizer(net, out, enc, {"steps": config.steps, "sessions": [Path(s).name for s in config.sessions],
                                    "final": final, "crop_cells": config.crop, "every": config.every,
                                    "init": str(config.init) if config.init else None})
     return {"out": str(out), "steps": config.steps, "resumed_from": start, "final": final,
             "wall_s": round(time.perf_counter() - t0, 1)}
+
+
+def logged_tail(path: Path, n: int) -> list[dict[str, float]]:
+    """The last n steps of loss.csv as training's per-step stats (NaN when there are none)."""
+    rows = list(csv.DictReader(path.open())) if path.exists() else []
+    return [{"loss": float(r["loss"]), "err_m": float(r["argmax_err_m"]), "err_deg": float(r["argmax_err_deg"])}
+            for r in rows[-n:]] or [{"loss": float("nan"), "err_m": float("nan"), "err_deg": float("nan")}]
 
 
 class _CsvLog:
