@@ -49,7 +49,9 @@ def test_localize_runs_every_method_and_writes_its_results(jackal, cli, tmp_path
         rows = (run / "errors.csv").read_text().splitlines()
         assert len(rows) == 6 and rows[0].startswith("frame,stamp_ns,x,y,yaw_rad")
         assert (run / "localize.rrd").stat().st_size > 0
-        code, out, err = cli("eval-traj", "--ref", jackal["session"], "--est", run / "trajectory.tum", "--json")
+        # eval-traj reads it (unaligned: five argmax poses can lie on one line, which no alignment can use)
+        code, out, err = cli("eval-traj", "--ref", jackal["session"], "--est", run / "trajectory.tum", "--align", "none",
+                             "--json")
         assert code == 0, err
     # a second run into the same directory is refused rather than mixed with the first
     code, _, err = cli("localize", jackal["session"], "--map", jackal["rnrmap++"], "--method", "odometry",
