@@ -78,6 +78,9 @@ def run(args: argparse.Namespace) -> int:
                                 progress=not args.json, rrd_path=args.rrd, connect=check_connect(args.connect),
                                 start_from_truth=args.start_from_truth))
 
+    for warning in m.get("warnings", []):
+        print(f"rnrnav: warning: {warning}", file=sys.stderr)
+
     def text() -> str:
         line = (f"{m['method']} on {Path(m['session']).name}: {m['frames']} frames, position error {m['e_dist_m']:.3f} m, "
                 f"heading error {m['e_ori_deg']:.1f} deg, robustness rate {100 * m['rr']:.1f} %, step "

@@ -294,6 +294,9 @@ def _localize(config: LocalizeConfig) -> dict[str, Any]:
         "odometry_baseline": {"e_dist_m": round(float(dead_m.mean()), 4), "e_ori_deg": round(float(dead_deg.mean()), 3),
                               "rr": round(float((dead_m < SUCCESS_M).mean()), 4)},
     }
+    if rnrmap.info.get("refinement") and config.method in ENCODER_OF:
+        metrics["warnings"] = [f"{config.map} was refined (build-map --refine); the localizers were trained on "
+                               "maps as the encoder builds them: localize against one built without --refine"]
     if replay.kidnap is not None:
         at = replay.kidnap["at_frame"]
         metrics["kidnap"] = {**replay.kidnap, "frames_to_recover": frames_to_recover(err_m, at)}
