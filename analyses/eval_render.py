@@ -68,6 +68,8 @@ def eval_render(config: EvalRenderConfig) -> EvalRenderResult:
     unknown = [v for v in config.variants if v not in VARIANTS]
     if unknown:
         raise UserInputError(None, f"unknown variant(s) {', '.join(unknown)}; expected {', '.join(VARIANTS)}")
+    if config.refine_steps < 0:
+        raise UserInputError(None, "--refine must be 0 (off) or a number of steps")
     models = {v: load_checkpoint(config.checkpoints.get(v, shipped(v)), expect_variant=v) for v in config.variants}
     with SessionReader(config.session) as reader:
         source = reader.resolve_pose_source(config.pose_source)

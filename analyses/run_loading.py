@@ -12,6 +12,7 @@ from typing import Any
 import pandas as pd
 
 from recorders.errors import UserInputError
+from workbench.localization.method_names import FROM_TRUTH, GLOBAL_START
 
 KINDS = ("eval-render", "localize", "navigate")
 
@@ -38,8 +39,6 @@ class Run:
             from analyses.navigate_table import row_key
 
             return row_key(self.metrics)
-        from workbench.localization.method_names import FROM_TRUTH, GLOBAL_START
-
         method = str(self.metrics.get("method", ""))
         tracked = method in GLOBAL_START and self.metrics.get("start") == "ground truth"
         return method + (FROM_TRUTH if tracked else "") + ("-kidnap" if self.metrics.get("kidnap") else "")

@@ -78,6 +78,8 @@ def test_build_map_refine_stores_the_fit_and_eval_render_scores_it_apart(session
     assert code == 0 and "was refined" in err  # the localizers read encoder maps: said, not hidden
     code, _, err = cli("build-map", session, "--refine", "-1", "--out", tmp_path / "x.rnrmap")
     assert code == 2 and "--refine" in err and len(err.strip().splitlines()) == 1
+    code, _, err = cli("eval-render", session, "--refine", "-1", "--out", tmp_path / "bad")
+    assert code == 2 and "--refine" in err and len(err.strip().splitlines()) == 1
     code, _, err = cli("eval-render", session, "--out", tmp_path / "eval", "--max-frames", "2", "--variants", "rnrmap++",
                        "--refine", "3")
     assert code == 0, err

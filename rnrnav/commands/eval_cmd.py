@@ -47,8 +47,6 @@ def run(args: argparse.Namespace) -> int:
     config = EvalRenderConfig(args.sessions[0], args.out, tuple(args.variants), checkpoints, max_frames=args.max_frames,
                               pose_source=args.pose_source, gravity=args.gravity, progress=not args.json,
                               refine_steps=args.refine)
-    if args.refine < 0:
-        raise UserInputError(None, "--refine must be 0 (off) or a number of steps")
     if len(args.sessions) > 1:
         from analyses.eval_render import eval_render_sessions
 

@@ -82,7 +82,7 @@ def refine_map(model: RNRMapModel, M: torch.Tensor, N: torch.Tensor, frame: MapF
     decoder = model.decoder
     was_training = decoder.training
     decoder.eval()
-    params = [p for p in decoder.parameters()]
+    params = list(decoder.parameters())
     grads = [p.requires_grad for p in params]
     for p in params:
         p.requires_grad_(False)
