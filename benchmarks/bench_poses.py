@@ -1,5 +1,7 @@
-"""ORB odometry speed at 640x480 on one core (a measurement, not a test): frames per second of
-feature extraction + matching + PnP + keyframing, decoding excluded. Goal: >= 15 frames/s.
+"""Tracking speed at 640x480 on one core (a measurement, not a test): frames per second of ORB odometry
+(feature extraction + matching + PnP + keyframing), of dense depth alignment (dense_tracking.py: point-to-plane
+ICP to the keyframe, loop alignments), and of both as `rnrnav poses` runs them on a robot's session;
+decoding excluded. Goal: >= 15 frames/s for tracking.
 
     .venv/bin/python benchmarks/bench_poses.py [--session S.mcap] [--frames 150]
 
@@ -22,6 +24,7 @@ REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO))
 
 from recorders.importing import ImportConfig, import_dataset  # noqa: E402
+from recorders.poses.dense_tracking import DenseTracker  # noqa: E402
 from recorders.poses.orb_odometry import OrbOdometry  # noqa: E402
 from recorders.session.reader import FrameConfig, SessionReader  # noqa: E402
 
@@ -51,11 +54,21 @@ def main(argv: list[str] | None = None) -> int:
     result = tracker.finish()
     wall = time.perf_counter() - t0
     fps = len(frames) / wall
+    dense = DenseTracker()
+    t0 = time.perf_counter()
+    for f in frames:
+        dense.track(f.index, f.depth_m, f.K)
+    dense_wall = time.perf_counter() - t0
+    both = len(frames) / (wall + dense_wall)
     w, h = frames[0].color.shape[1], frames[0].color.shape[0]
     print(f"pinned to cpu {cpus[0]}; {len(frames)} frames {w}x{h} from {session.name if args.session else 'the shipped sample'}")
     print(f"ORB odometry: {fps:.1f} frames/s ({1000 / fps:.1f} ms/frame), tracked {len(result.poses)}, "
-          f"{len(result.keyframes)} keyframes, {len(result.loops)} loops; goal >= {GOAL_FPS:g} "
-          f"{'PASS' if fps >= GOAL_FPS else 'BELOW'}")
+          f"{len(result.keyframes)} keyframes, {len(result.loops)} loops")
+    print(f"dense alignment: {len(frames) / dense_wall:.1f} frames/s ({1000 * dense_wall / len(frames):.1f} ms/frame), "
+          f"aligned {len(dense.tracked)}, {len(dense.keyframes)} keyframes, {len(dense.loops)} loops")
+    print(f"ORB + dense (a robot's session): {both:.1f} frames/s; ORB alone (handheld, or --no-dense) {fps:.1f}; "
+          f"goal >= {GOAL_FPS:g}: {'PASS' if both >= GOAL_FPS else 'BELOW'} with dense, "
+          f"{'PASS' if fps >= GOAL_FPS else 'BELOW'} without")
     return 0
 
 

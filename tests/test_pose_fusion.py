@@ -75,6 +75,38 @@ def test_vision_corrects_the_wheels_drift_and_the_wheels_pose_what_vision_lost()
     assert max(abs(unfloored[k][2, 3] - 0.5) for k in range(n)) > 0.15
 
 
+def test_dense_alignment_poses_what_orb_lost_and_leaves_what_it_cannot_see_to_the_wheels():
+    """Frames 150-229 have no ORB; dense depth alignment measures them, but (a corridor) cannot see the motion
+    along the optical axis: its information says so, and its wrong forward translation there must not count."""
+    truth = loop_drive()
+    n = len(truth)
+    odom, T = {}, truth[0].copy()
+    for k in range(n):
+        if k:
+            d = rel(truth, k - 1, k)
+            d[:3, 3] *= 1.01
+            T = T @ d @ geometry.invert(MOUNT) @ planar(0, 0, math.radians(0.02)) @ MOUNT
+        odom[k] = T.copy()
+    vis = VisualConstraints(tracked={k for k in range(n) if not 150 <= k < 230})
+    full = np.diag([1 / math.radians(0.05) ** 2] * 3 + [1 / 0.002 ** 2] * 3)
+    blind = full.copy()
+    blind[5, 5] = 1e-6  # translation along the camera's z (right perturbation: the current frame's axes)
+    ahead = np.eye(4)
+    ahead[2, 3] = 0.02  # 2 cm too far forward per frame, 40 % of the step
+    for k in range(1, n):
+        gap = 150 <= k < 230
+        vis.dense.append((k - 1, k, rel(truth, k - 1, k) @ (ahead if gap else np.eye(4)), blind if gap else full))
+    vis.dense_tracked = {k for k in range(150, 230)}
+    result = fuse(odom, vis, MOUNT)
+    assert result.quality[100] == "tracked" and result.quality[180] == "dense"
+    e_odom = np.array([np.linalg.norm(odom[k][:3, 3] - truth[k][:3, 3]) for k in range(n)])
+    e_fused = np.array([np.linalg.norm(result.poses[k][:3, 3] - truth[k][:3, 3]) for k in range(n)])
+    assert e_fused.max() < e_odom.max() / 5
+    # the gap's length is the wheels' (1 % long), not the blind direction's 40 %
+    length = lambda P: sum(np.linalg.norm(P[k + 1][:3, 3] - P[k][:3, 3]) for k in range(150, 229))
+    assert abs(length(result.poses) / length(truth) - 1) < 0.03
+
+
 def test_the_floor_prior_keeps_the_mounts_tilt_and_height_under_any_heading():
     c, s = math.cos(math.radians(-20)), math.sin(math.radians(-20))
     pitched = MOUNT.copy()
@@ -124,3 +156,44 @@ def test_poses_refuses_odometry_it_cannot_use_in_one_line(sample_session, tmp_pa
     copy_with(sample_session, shifted, odometry_messages(late) + [static_transform_message(int(c[0]), MOUNT)], None, False)
     code, _, err = cli("poses", shifted, "--out", tmp_path / "b.mcap")
     assert code == 2 and "does not overlap" in err and len(err.strip().splitlines()) == 1
+
+
+def test_a_simulated_robot_survey_is_posed_everywhere_by_orb_dense_alignment_and_the_wheels(cli, tmp_path):
+    """End to end on a recorded robot session: every frame posed, dense alignment running beside ORB, the
+    per-frame quality in the session and in `rnrnav inspect`, and a trajectory at least as close to the truth
+    as the wheels'. (Frames only dense alignment measures: the synthetic test above.)"""
+    import json
+
+    from recorders.session.reader import FrameConfig, SessionReader
+    from tests.test_pose_recovery import ate_rmse
+
+    survey = tmp_path / "survey.mcap"
+    code, _, err = cli("sim", "record", "--world", "lab", "--route", "survey", "--seconds", "8", "--seed", "1",
+                       "--resolution", "320x240", "--out", survey)
+    assert code == 0, err
+    out = tmp_path / "posed.mcap"
+    code, text, err = cli("poses", survey, "--out", out, "--json")
+    assert code == 0, err
+    r = json.loads(text)
+    assert r["posed"] == r["frames"] == 241 and r["odometry_prior"] == "used"
+    assert r["dense"]["alignments"] > 0.9 * r["frames"]  # every frame to its keyframe (and some loops)
+    assert r["tracked"] > 0.95 * r["frames"]
+    with SessionReader(out) as reader:
+        quality = reader.metadata()["rnrnav.poses.orb"]["quality"]
+        truth = {f.stamp_ns: f.T_world_camera for f in reader.frames(FrameConfig(pose_source="ground_truth"))}
+        mount = reader.static_transform()
+        wheels = {f.stamp_ns: f.T_odom_base @ mount for f in reader.frames(FrameConfig(pose_source="none"))}
+    assert len(quality) == 241 and set(quality) <= set("tdo") and quality.count("d") == r["tracked_dense"]
+    code, text, _ = cli("inspect", out, "--json")
+    q = json.loads(text)["pose_sources"]["orb"]["quality"]
+    assert q == {"tracked": r["tracked"], "tracked_dense": r["tracked_dense"], "odometry_only": r["posed"] - r["tracked"]}
+    # the fused trajectory against the truth, beside the wheels alone
+    from recorders.sources.text_formats import write_tum_trajectory
+    from recorders.trajectory import Trajectory
+
+    for name, poses in (("truth", truth), ("wheels", wheels)):
+        stamps = sorted(poses)
+        write_tum_trajectory(tmp_path / f"{name}.tum", Trajectory.from_lists(stamps, [poses[s] for s in stamps]), name)
+    fused_ate, n = ate_rmse(tmp_path / "truth.tum", out.with_suffix(".tum"))
+    wheels_ate, _ = ate_rmse(tmp_path / "truth.tum", tmp_path / "wheels.tum")
+    assert n == 241 and fused_ate < 0.5 * wheels_ate, (fused_ate, wheels_ate)  # measured 5.8 mm against 17 mm

@@ -29,6 +29,15 @@ ODOM_SIGMA_T_SHARE = 0.05
 ODOM_SIGMA_R_RAD = math.radians(0.1)
 ODOM_SIGMA_R_SHARE = 0.05
 ODOM_SIGMA_R_PER_M = math.radians(2.0)  # heading drift per metre driven
+ODOM_BASE_MODEL = True
+ODOM_VAR_YAW_0 = math.radians(0.05) ** 2
+ODOM_VAR_YAW_PER_M = 1e-4  # rad^2 per metre driven (0.6 deg per metre as a random walk)
+ODOM_VAR_YAW_PER_RAD = 2.5e-3  # rad^2 per radian turned (2 % of a full turn)
+ODOM_VAR_T_0 = 0.001 ** 2
+ODOM_VAR_T_PER_M = 4e-4  # m^2 per metre driven (2 % of 1 m)
+ODOM_VAR_T_PER_RAD = 1e-5  # m^2 per radian turned (slip)
+ODOM_VAR_TILT = math.radians(0.5) ** 2  # per frame: the body rocks, the wheels do not see it
+ODOM_VAR_HEIGHT = 0.005 ** 2
 # Vision and loop sigmas: the ORB tracker's keyframe steps are off by a median 4 mm / 0.1 deg on the simulated
 # surveys, 2 cm / 0.7 deg at p90 and up to 1.2 m on a look-alike (which the gate below removes).
 VISION_SIGMA_T_M = 0.01  # a tracked frame to its keyframe
@@ -45,6 +54,7 @@ FREE = 1e3  # sigma of an unconstrained component
 # the body's roll and pitch are real motion the camera sees and the wheels do not.
 GATE_T_M, GATE_T_SHARE = 0.025, 0.05
 GATE_YAW_RAD, GATE_YAW_PER_M = math.radians(1.5), math.radians(1.0)
+GATE_TURN_SIGMAS = 3.0  # and by up to 3 sigma of the odometry model's heading noise over the angle turned (slip)
 # a loop closure exists to correct the drift of a long way round: its gate is the wheels' worst drift
 LOOP_GATE_T_M, LOOP_GATE_T_SHARE = 0.10, 0.03
 LOOP_GATE_YAW_RAD, LOOP_GATE_YAW_PER_M = math.radians(3.0), math.radians(0.5)
@@ -58,6 +68,10 @@ class VisualConstraints:
     members: list[tuple[int, int, np.ndarray]] = field(default_factory=list)  # keyframe -> tracked frame
     loops: list[tuple[int, int, np.ndarray]] = field(default_factory=list)
     tracked: set[int] = field(default_factory=set)
+    # dense depth alignment (dense_alignment.py): reference frame -> frame, with its (6, 6) information
+    dense: list[tuple[int, int, np.ndarray, np.ndarray]] = field(default_factory=list)
+    dense_loops: list[tuple[int, int, np.ndarray, np.ndarray]] = field(default_factory=list)
+    dense_tracked: set[int] = field(default_factory=set)  # frames dense alignment measured where ORB failed
 
 
 def _yaw_of(R: np.ndarray) -> float:
@@ -66,14 +80,17 @@ def _yaw_of(R: np.ndarray) -> float:
     return math.atan2(v[0], v[2])
 
 
-def agrees_with_wheels(Z: np.ndarray, O: np.ndarray, path_m: float, loop: bool = False) -> bool:
-    """Does the visual relative pose Z agree with the wheels' O, within their drift over path_m?"""
+def agrees_with_wheels(Z: np.ndarray, O: np.ndarray, path_m: float, loop: bool = False, turned_rad: float = 0.0) -> bool:
+    """Does the visual relative pose Z agree with the wheels' O, within their drift over path_m driven and
+    turned_rad turned (the sum of |turn| between the two frames)?"""
     D = geometry.invert(O) @ Z
     dt = float(np.hypot(D[0, 3], D[2, 3]))  # on the floor: camera x and z
     if loop:
         return (dt <= LOOP_GATE_T_M + LOOP_GATE_T_SHARE * path_m
                 and abs(_yaw_of(D[:3, :3])) <= LOOP_GATE_YAW_RAD + LOOP_GATE_YAW_PER_M * path_m)
-    return dt <= GATE_T_M + GATE_T_SHARE * path_m and abs(_yaw_of(D[:3, :3])) <= GATE_YAW_RAD + GATE_YAW_PER_M * path_m
+    slip = GATE_TURN_SIGMAS * math.sqrt(ODOM_VAR_YAW_PER_RAD * max(turned_rad, abs(_yaw_of(O[:3, :3]))))
+    return (dt <= GATE_T_M + GATE_T_SHARE * path_m
+            and abs(_yaw_of(D[:3, :3])) <= GATE_YAW_RAD + GATE_YAW_PER_M * path_m + slip)
 
 
 @dataclass
@@ -99,11 +116,27 @@ def _sigmas(rot: float, trans: float):
     return gtsam.noiseModel.Diagonal.Sigmas(np.array([rot] * 3 + [trans] * 3))
 
 
-def odometry_noise(Z: np.ndarray):
-    d = float(np.linalg.norm(Z[:3, 3]))
-    turn = float(np.arccos(np.clip((np.trace(Z[:3, :3]) - 1) / 2, -1, 1)))
-    return _sigmas(ODOM_SIGMA_R_RAD + ODOM_SIGMA_R_SHARE * turn + ODOM_SIGMA_R_PER_M * d,
-                   ODOM_SIGMA_T_M + ODOM_SIGMA_T_SHARE * d)
+def odometry_noise(Z: np.ndarray, T_base_camera: np.ndarray | None = None):
+    """Noise of the wheels' camera motion Z between two frames. With the mount, the probabilistic-robotics
+    odometry model in the base frame: variances growing linearly with the distance driven and the angle
+    turned (so they add up over frames whatever the frame rate), heading and along-track from the wheels,
+    roll, pitch and height loose (the wheels do not see the body rock; the floor prior holds them)."""
+    import gtsam
+
+    if T_base_camera is None or not ODOM_BASE_MODEL:
+        d = float(np.linalg.norm(Z[:3, 3]))
+        turn = float(np.arccos(np.clip((np.trace(Z[:3, :3]) - 1) / 2, -1, 1)))
+        return _sigmas(ODOM_SIGMA_R_RAD + ODOM_SIGMA_R_SHARE * turn + ODOM_SIGMA_R_PER_M * d,
+                       ODOM_SIGMA_T_M + ODOM_SIGMA_T_SHARE * d)
+    B = T_base_camera @ Z @ geometry.invert(T_base_camera)  # the base's motion
+    ds = float(np.hypot(B[0, 3], B[1, 3]))
+    dth = abs(math.atan2(B[1, 0], B[0, 0]))
+    var_yaw = ODOM_VAR_YAW_0 + ODOM_VAR_YAW_PER_M * ds + ODOM_VAR_YAW_PER_RAD * dth
+    var_along = ODOM_VAR_T_0 + ODOM_VAR_T_PER_M * ds + ODOM_VAR_T_PER_RAD * dth
+    var_side = ODOM_VAR_T_0 + ODOM_VAR_T_PER_RAD * dth
+    sigma_base = np.sqrt([ODOM_VAR_TILT, ODOM_VAR_TILT, var_yaw, var_along, var_side, ODOM_VAR_HEIGHT])
+    A = _pose3(geometry.invert(T_base_camera)).AdjointMap()
+    return gtsam.noiseModel.Gaussian.Covariance(A @ np.diag(sigma_base ** 2) @ A.T)
 
 
 def floor_prior(T_current: np.ndarray, T_mount_world: np.ndarray) -> np.ndarray:
@@ -150,7 +183,7 @@ def fuse(odometry_camera: dict[int, np.ndarray], vision: VisualConstraints, T_mo
                                      gtsam.noiseModel.Isotropic.Sigma(6, 1e-6)))
     for a, b in zip(frames[:-1], frames[1:]):
         Z = geometry.invert(odometry_camera[a]) @ odometry_camera[b]
-        graph.add(gtsam.BetweenFactorPose3(X(a), X(b), _pose3(Z), odometry_noise(Z)))
+        graph.add(gtsam.BetweenFactorPose3(X(a), X(b), _pose3(Z), odometry_noise(Z, T_mount_world)))
     huber = gtsam.noiseModel.mEstimator.Huber.Create(1.345)
     cauchy = gtsam.noiseModel.mEstimator.Cauchy.Create(1.0)
     vis = gtsam.noiseModel.Robust.Create(huber, _sigmas(VISION_SIGMA_R_RAD, VISION_SIGMA_T_M))
@@ -159,15 +192,27 @@ def fuse(odometry_camera: dict[int, np.ndarray], vision: VisualConstraints, T_mo
     known = set(frames)
     pos = np.array([odometry_camera[f][:3, 3] for f in frames])
     along = dict(zip(frames, np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(pos, axis=0), axis=1))])))
+    turns = [abs(_yaw_of((geometry.invert(odometry_camera[a]) @ odometry_camera[b])[:3, :3]))
+             for a, b in zip(frames[:-1], frames[1:])]
+    turned = dict(zip(frames, np.concatenate([[0.0], np.cumsum(turns)])))
     rejected = 0
     for edges, noise in ((vision.chain, chain), (vision.members, vis), (vision.loops, loop)):
         for a, b, Z in edges:
             if a in known and b in known and a != b:
                 O = geometry.invert(odometry_camera[a]) @ odometry_camera[b]
-                if not agrees_with_wheels(Z, O, abs(along[b] - along[a]), edges is vision.loops):
+                if not agrees_with_wheels(Z, O, abs(along[b] - along[a]), edges is vision.loops,
+                                          abs(turned[b] - turned[a])):
                     rejected += 1
                     continue
                 graph.add(gtsam.BetweenFactorPose3(X(a), X(b), _pose3(Z), noise))
+    for a, b, Z, info in list(getattr(vision, "dense", [])) + list(getattr(vision, "dense_loops", [])):
+        if a in known and b in known and a != b:
+            O = geometry.invert(odometry_camera[a]) @ odometry_camera[b]
+            if not agrees_with_wheels(Z, O, abs(along[b] - along[a]), turned_rad=abs(turned[b] - turned[a])):
+                rejected += 1
+                continue
+            noise = gtsam.noiseModel.Robust.Create(huber, gtsam.noiseModel.Gaussian.Information(info + np.eye(6) * 1e-6))
+            graph.add(gtsam.BetweenFactorPose3(X(a), X(b), _pose3(Z), noise))
     floor_noise = floor_noise_model(T_mount_world)
     t0 = time.perf_counter()
     current = initial
@@ -184,6 +229,7 @@ def fuse(odometry_camera: dict[int, np.ndarray], vision: VisualConstraints, T_mo
         current = gtsam.LevenbergMarquardtOptimizer(g, current, params).optimize()
     solve_s = time.perf_counter() - t0
     poses = {f: current.atPose3(X(f)).matrix() for f in frames}
-    quality = {f: "tracked" if f in vision.tracked else "odometry" for f in frames}
+    dense_tracked = getattr(vision, "dense_tracked", set())
+    quality = {f: "tracked" if f in vision.tracked else "dense" if f in dense_tracked else "odometry" for f in frames}
     return FusionResult(poses, quality, solve_s, n_base + (len(frames) if floor else 0), float(error_before),
                         float(graph.error(current)), rejected)

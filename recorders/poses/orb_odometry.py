@@ -58,6 +58,7 @@ class TrackResult:
     loops: list[tuple[int, int]]  # (earlier keyframe frame index, current keyframe frame index)
     relocalised: list[int]
     visual: VisualConstraints | None = None  # the raw measurements, for a factor graph with other sensors
+    dense_s: float = 0.0  # seconds spent in dense alignment beside ORB (recovery.py)
 
 
 class OrbOdometry:

@@ -25,6 +25,7 @@ from recorders import geometry
 from recorders.alignment import display_alignment
 from recorders.errors import UserInputError
 from recorders.messages import PoseSample
+from recorders.poses.dense_tracking import DenseTracker
 from recorders.poses.orb_odometry import OrbConfig, OrbOdometry
 from recorders.poses.prior_check import PriorCheck, check_prior
 from recorders.progress import progress
@@ -45,6 +46,7 @@ class PoseRecoveryConfig:
     tum_out: Path | None = None  # default: OUT with .tum
     use_odometry: bool = True
     fuse: bool = True  # wheel odometry and vision in one factor graph (every frame posed) when odometry is used
+    dense: bool = True  # dense depth alignment beside ORB, into that graph (needs the fusion)
     orb: OrbConfig = field(default_factory=OrbConfig)
     overwrite: bool = False
     rrd: Path | None = None  # log the recovered trajectory, its keyframes and the ground truth
@@ -69,10 +71,12 @@ class PoseRecoveryResult:
     prior_check: PriorCheck | None = None
     warnings: list[str] = field(default_factory=list)
     posed: int | None = None  # frames with a pose (tracked + odometry only); None: = tracked
+    tracked_dense: int = 0  # of `tracked`, frames only dense depth alignment measured (ORB failed)
 
     def to_dict(self) -> dict[str, Any]:
         return {"out": str(self.out), "tum": str(self.tum), "method": self.method, "frames": self.frames,
                 "tracked": self.tracked, "tracked_fraction": self.tracked / max(1, self.frames),
+                "tracked_dense": self.tracked_dense,
                 "posed": self.posed if self.posed is not None else self.tracked,
                 "posed_fraction": (self.posed if self.posed is not None else self.tracked) / max(1, self.frames),
                 "lost_frames": self.lost, "keyframes": self.keyframes, "loop_closures": self.loops,
@@ -84,6 +88,7 @@ class PoseRecoveryResult:
         Path(path).write_text(json.dumps(self.to_dict(), indent=2) + "\n")
 
 
+QUALITY_LETTERS = {"tracked": "t", "dense": "d", "odometry": "o"}
 TRACKED_WARN_SHARE = 0.5  # below this share of frames tracked, the result is said to be poor
 
 
@@ -101,8 +106,10 @@ def run_orb(reader: SessionReader, config: PoseRecoveryConfig,
     assoc_cfg = FrameConfig(pose_source="none")
     stamps: list[int] = []
     tracker: OrbOdometry | None = None
+    dense: DenseTracker | None = None
+    run_dense = bool(config.dense and config.fuse and odom_ok and T_base_camera is not None)
     last_odom: np.ndarray | None = None
-    spent = 0.0
+    spent = dense_s = 0.0
     n = 0
     total = reader.topic_counts.get(topics.COLOR, 0)
     for f in progress(reader.frames(assoc_cfg), total, "track", config.progress):
@@ -112,7 +119,9 @@ def run_orb(reader: SessionReader, config: PoseRecoveryConfig,
                 T0 = (f.T_odom_base if (odom_ok and f.T_odom_base is not None) else np.eye(4)) @ T_base_camera
             tracker = OrbOdometry(config.orb, T0)
             tracker.trust_prior = bool(odom_ok and T_base_camera is not None)
+            dense = DenseTracker(T_world_start=T0) if run_dense else None
         t0 = time.perf_counter()
+        step = None
         if odom_ok and f.T_odom_base is not None and last_odom is not None and T_base_camera is not None:
             step = geometry.invert(T_base_camera) @ geometry.invert(last_odom) @ f.T_odom_base @ T_base_camera
             tracker.set_motion_prior(step)  # the odometry increment, in the camera frame
@@ -120,6 +129,10 @@ def run_orb(reader: SessionReader, config: PoseRecoveryConfig,
             odom_camera[f.index] = f.T_odom_base @ T_base_camera
         gray = cv2.cvtColor(f.color, cv2.COLOR_RGB2GRAY)
         tracker.track(f.index, gray, f.depth_m, f.K)
+        if dense is not None:
+            t1 = time.perf_counter()
+            dense.track(f.index, f.depth_m, f.K, step)
+            dense_s += time.perf_counter() - t1
         spent += time.perf_counter() - t0
         last_odom = f.T_odom_base
         stamps.append(f.stamp_ns)
@@ -129,6 +142,11 @@ def run_orb(reader: SessionReader, config: PoseRecoveryConfig,
     t0 = time.perf_counter()
     result = tracker.finish()
     spent += time.perf_counter() - t0
+    if dense is not None and result.visual is not None:
+        result.visual.dense = dense.edges
+        result.visual.dense_loops = dense.loops
+        result.visual.dense_tracked = dense.tracked - result.visual.tracked
+        result.dense_s = dense_s
     return stamps, result.poses, result, spent, n
 
 
@@ -192,7 +210,10 @@ def recover_poses(config: PoseRecoveryConfig) -> PoseRecoveryResult:
             quality = {**quality, **fused.quality}
             extra["fusion"] = {"solver": "gtsam levenberg-marquardt", "solve_s": round(fused.solve_s, 3),
                                "factors": fused.factors, "error_before": round(fused.error_before, 1),
-                               "error_after": round(fused.error_after, 1)}
+                               "error_after": round(fused.error_after, 1), "rejected": fused.rejected}
+            if track.visual.dense or track.visual.dense_loops:
+                extra["dense"] = {"alignments": len(track.visual.dense), "loops": len(track.visual.dense_loops),
+                                  "seconds": round(getattr(track, "dense_s", 0.0), 2)}
         if config.method == "colmap":
             from recorders.poses.colmap_refine import refine_with_colmap
 
@@ -201,12 +222,16 @@ def recover_poses(config: PoseRecoveryConfig) -> PoseRecoveryResult:
     if config.rrd is not None:
         _log(config.rrd, config.method, stamps, poses, track.keyframes, reference, config.connect)
     samples = [PoseSample(stamps[i], config.method, T) for i, T in poses.items()]
-    tracked = sum(1 for q in quality.values() if q == "tracked")
-    stats = {"method": config.method, "tracked": str(tracked), "posed": str(len(poses)), "frames": str(n),
+    tracked_orb = sum(1 for q in quality.values() if q == "tracked")
+    tracked_dense = sum(1 for q in quality.values() if q == "dense")
+    tracked = tracked_orb + tracked_dense
+    stats = {"method": config.method, "tracked": str(tracked), "tracked_dense": str(tracked_dense),
+             "posed": str(len(poses)), "frames": str(n),
              "odometry_only": str(len(poses) - tracked), "lost": str(len(track.lost)),
              "loops": str(len(track.loops)), "odometry_prior": prior,
-             # one letter per posed frame in time order: t tracked (vision and wheels), o odometry only
-             "quality": "".join("t" if quality.get(i) == "tracked" else "o" for i in sorted(poses))}
+             # one letter per posed frame in time order: t tracked by ORB (and the wheels), d by dense depth
+             # alignment where ORB failed, o the wheels alone
+             "quality": "".join(QUALITY_LETTERS.get(quality.get(i, ""), "o") for i in sorted(poses))}
     copy_with_poses(config.session, out, samples, {f"rnrnav.poses.{config.method}": stats}, config.overwrite)
     write_tum(tum, [s.stamp_ns for s in samples], [s.T_world_camera for s in samples])
     lost = sorted(set(range(n)) - set(poses))
@@ -217,7 +242,7 @@ def recover_poses(config: PoseRecoveryConfig) -> PoseRecoveryResult:
                         "640x480 tracks best)")
     return PoseRecoveryResult(out, tum, config.method, n, tracked, lost, len(track.keyframes), len(track.loops),
                               len(track.relocalised), n / spent if spent > 0 else 0.0, extra, prior, check, warnings,
-                              posed=len(poses))
+                              posed=len(poses), tracked_dense=tracked_dense)
 
 
 def check_odometry_input(reader: SessionReader, odometry: Trajectory, session: Path) -> None:

@@ -58,7 +58,9 @@ class InspectReport:
         for name, v in d["pose_sources"].items():
             q = v.get("quality")
             lines.append(f"pose source {name}: {v['count']} poses, covers {v['color_frames_covered']} colour frames"
-                         + (f" ({q['tracked']} tracked by vision, {q['odometry_only']} by the wheels alone)" if q else ""))
+                         + (f" ({q['tracked']} tracked by vision"
+                            + (f", {q['tracked_dense']} of them by dense depth alignment alone" if q.get("tracked_dense") else "")
+                            + f", {q['odometry_only']} by the wheels alone)" if q else ""))
         rec = d.get("recording")
         if rec:
             missed = (f", {rec['driver_missed_frames']} missed by the device driver"
@@ -151,7 +153,9 @@ def inspect_session(config: InspectConfig) -> InspectReport:
                                         "rgbd_frames_covered": _nearest_dt_ms(rgbd, s, tol)["matched"] if len(rgbd) else 0}
         quality = (metadata.get(f"rnrnav.poses.{source}") or {}).get("quality")
         if quality:  # written by `rnrnav poses`: one letter per posed frame
-            data["pose_sources"][source]["quality"] = {"tracked": quality.count("t"), "odometry_only": quality.count("o")}
+            data["pose_sources"][source]["quality"] = {"tracked": quality.count("t") + quality.count("d"),
+                                                       "tracked_dense": quality.count("d"),
+                                                       "odometry_only": quality.count("o")}
     gt = data["pose_sources"].get(topics.GROUND_TRUTH_SOURCE, {})
     if len(c) or len(d):
         data["frames"] = {"color": int(len(c)), "depth": int(len(d)), "rgbd": len(pairs),

@@ -25,6 +25,8 @@ def register(sub: argparse._SubParsersAction) -> None:
                    "nor in the factor graph)")
     p.add_argument("--no-fusion", action="store_true", help="odometry as the motion prior only: no factor graph, "
                    "frames vision cannot track get no pose")
+    p.add_argument("--no-dense", action="store_true", help="ORB alone as the visual front end: no dense depth "
+                   "alignment beside it (faster; plain walls and floors then rest on the wheels)")
     add_rerun_arguments(p, "log the recovered trajectory (aligned to the ground truth), keyframes and ground truth "
                         "to this .rrd")
     p.add_argument("--force", action="store_true", help="overwrite --out")
@@ -37,7 +39,7 @@ def run(args: argparse.Namespace) -> int:
 
     rrd = args.rrd or (args.out.with_suffix(".rrd") if args.serve or args.connect else None)
     r = recover_poses(PoseRecoveryConfig(args.session, args.out, args.method, args.tum, not args.no_odometry,
-                                         fuse=not args.no_fusion, overwrite=args.force, rrd=rrd,
+                                         fuse=not args.no_fusion, dense=not args.no_dense, overwrite=args.force, rrd=rrd,
                                          progress=not args.json, connect=check_connect(args.connect)))
     posed = r.posed if r.posed is not None else r.tracked
     print_result(args.json, r.to_dict(), lambda: f"{r.method}: posed {posed} of {r.frames} frames ({r.tracked} tracked "

@@ -1,0 +1,239 @@
+"""Dense RGB-D alignment: point-to-plane ICP with projective association, coarse to fine.
+
+The ORB tracker needs corners; a plain wall, a floor of identical tiles or a dim corridor has too few, but its
+depth still has shape. This front end aligns a frame's depth to a reference frame's (KinectFusion's projective
+point-to-plane ICP, Newcombe et al. 2011), needing no features. Its Gauss-Newton information matrix says which
+directions the geometry fixes: a corridor's parallel walls leave motion along the corridor free, and the motion
+prior (the wheels) fills exactly those directions, both here (a weak prior term) and in the factor graph
+(the information handed on without the prior).
+
+Poses: T_ref_cur maps points of the current camera frame into the reference camera frame (optical frames).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import cv2
+import numpy as np
+
+from recorders import geometry
+from recorders.pinhole import scale_intrinsics
+
+
+@dataclass(frozen=True)
+class DenseConfig:
+    levels: tuple[int, ...] = (8, 4)  # image downsampling factors, coarse to fine
+    iterations: tuple[int, ...] = (6, 4)
+    converged_rad: float = 1e-4  # a step smaller than this in rotation and in translation ends a level
+    converged_m: float = 1e-4
+    strides: tuple[int, ...] = (1, 1)  # use every n-th pixel of the current frame per level (the reference keeps all)
+    min_depth_m: float = 0.5
+    max_depth_m: float = 4.5
+    max_point_distance_m: tuple[float, ...] = (0.3, 0.1)  # per level: a pair farther apart is not one surface
+    min_normal_cos: float = 0.95  # the same surface faces the same way in both frames
+    point_sigma_m: float = 0.01  # residual scale of one association (Kinect noise at 2-3 m plus model error)
+    correlation: float = 50.0  # neighbouring residuals are not independent: information divided by this
+    prior_sigma_t_m: float = 0.05  # weak pull towards the motion prior in directions the geometry leaves free
+    prior_sigma_r_rad: float = np.radians(2.0)
+    min_inlier_share: float = 0.35  # of the current frame's valid points, associated at the finest level
+    max_rms_m: float = 0.02
+
+
+@dataclass
+class DenseFrame:
+    """One frame prepared for alignment: per level the vertex and normal maps and K."""
+
+    vertices: list[np.ndarray]  # (h, w, 3) camera frame, nan where invalid
+    normals: list[np.ndarray]  # (h, w, 3) unit, nan where invalid
+    K: list[np.ndarray]
+
+
+@dataclass
+class DenseResult:
+    T_ref_cur: np.ndarray
+    information: np.ndarray  # (6, 6) in GTSAM's Pose3 tangent order (rotation, translation), right perturbation
+    inlier_share: float
+    rms_m: float
+    condition: float
+    ok: bool
+
+    def describe(self) -> str:
+        return f"inliers {self.inlier_share:.0%}, rms {self.rms_m * 100:.1f} cm, condition {self.condition:.1e}"
+
+
+def _nearest_surface_mean(P: np.ndarray, factor: int) -> np.ndarray:
+    """(H, W, 3) points (nan: none) -> (H/f, W/f, 3): each block's point is the mean of the points of its
+    nearest surface (within a few per cent of the block's nearest depth). Averaging many samples removes the
+    sensor's quantisation steps, which move with the camera and would hold the estimate back; the nearest
+    surface alone keeps a block across a depth edge from making a point in mid-air; averaging points rather
+    than depths keeps a wall seen at a grazing angle (its depth spans the block) on the wall."""
+    h, w = P.shape[0] // factor, P.shape[1] // factor
+    B = P[: h * factor, : w * factor].reshape(h, factor, w, factor, 3)
+    z = np.where(np.isfinite(B[..., 2]), B[..., 2], np.inf)
+    near = z.min(axis=(1, 3), keepdims=True)
+    sel = z <= near * 1.03 + 0.01
+    count = sel.sum(axis=(1, 3))
+    with np.errstate(invalid="ignore", divide="ignore"):
+        V = np.where(sel[..., None], B, 0.0).sum(axis=(1, 3)) / count[..., None]
+    V[count < max(1, factor * factor // 4)] = np.nan
+    return V.astype(np.float32)
+
+
+def _points(depth_m: np.ndarray, K: np.ndarray, config: "DenseConfig") -> np.ndarray:
+    z = depth_m.astype(np.float32)
+    z = np.where((z >= config.min_depth_m) & (z <= config.max_depth_m), z, np.nan)
+    u = (np.arange(z.shape[1], dtype=np.float32) - np.float32(K[0, 2])) / np.float32(K[0, 0])
+    v = (np.arange(z.shape[0], dtype=np.float32) - np.float32(K[1, 2])) / np.float32(K[1, 1])
+    return np.stack([z * u[None, :], z * v[:, None], z], axis=-1)
+
+
+def _first_level(depth_m: np.ndarray, K: np.ndarray, factor: int, config: "DenseConfig") -> np.ndarray:
+    """_nearest_surface_mean(_points(depth)) for the full image, with OpenCV's block filters (several times
+    faster than numpy's strided reductions on 640 x 480)."""
+    h, w = depth_m.shape[0] // factor, depth_m.shape[1] // factor
+    z = depth_m[: h * factor, : w * factor].astype(np.float32)
+    z = np.where((z >= config.min_depth_m) & (z <= config.max_depth_m), z, np.float32(1e6))
+    near = cv2.erode(z, np.ones((factor, factor), np.uint8), anchor=(0, 0), borderType=cv2.BORDER_REPLICATE)
+    near = near[::factor, ::factor][:h, :w]
+    up = cv2.resize(near, (w * factor, h * factor), interpolation=cv2.INTER_NEAREST)
+    sel = ((z <= up * 1.03 + 0.01) & (z < 1e5)).astype(np.float32)
+    zs = z * sel
+    u = (np.arange(w * factor, dtype=np.float32) - np.float32(K[0, 2])) / np.float32(K[0, 0])
+    v = (np.arange(h * factor, dtype=np.float32) - np.float32(K[1, 2])) / np.float32(K[1, 1])
+
+    def block_sum(a: np.ndarray) -> np.ndarray:
+        return cv2.resize(a, (w, h), interpolation=cv2.INTER_AREA) * np.float32(factor * factor)
+
+    count = block_sum(sel)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        V = np.stack([block_sum(zs * u[None, :]), block_sum(zs * v[:, None]), block_sum(zs)], axis=-1) / count[..., None]
+    V[count < max(1, factor * factor // 4) - 0.5] = np.nan
+    return V.astype(np.float32)
+
+
+def prepare(depth_m: np.ndarray, K: np.ndarray, config: "DenseConfig" = None) -> DenseFrame:
+    """Vertex and normal maps per level; the finest level from the image, each coarser one from the next."""
+    config = config or DenseConfig()
+    order = sorted(config.levels)  # fine to coarse
+    maps: dict[int, np.ndarray] = {}
+    P, at = None, 1
+    for f in order:
+        if P is None:
+            P = _first_level(depth_m, K, f, config) if f > 1 else _points(depth_m, K, config)
+        else:
+            P = _nearest_surface_mean(P, f // at)
+        maps[f], at = P, f
+    verts, norms, Ks = [], [], []
+    for f in config.levels:
+        V = maps[f]
+        z = V[..., 2]
+        dx = np.full_like(V, np.nan)
+        dy = np.full_like(V, np.nan)
+        with np.errstate(invalid="ignore"):  # nan marks pixels without depth
+            dx[:, 1:-1] = V[:, 2:] - V[:, :-2]
+            dy[1:-1] = V[2:] - V[:-2]
+            n = np.cross(dx, dy)
+            n /= np.linalg.norm(n, axis=-1, keepdims=True) + 1e-12
+            # a neighbour across a depth edge makes a meaningless normal
+            step = 0.1 * z * f / 4
+            jump = (np.linalg.norm(dx, axis=-1) > step) | (np.linalg.norm(dy, axis=-1) > step)
+        n[jump] = np.nan
+        verts.append(V)
+        norms.append(n)
+        Ks.append(scale_intrinsics(K, 1.0 / f))
+    return DenseFrame(verts, norms, Ks)
+
+
+def _skew(v: np.ndarray) -> np.ndarray:
+    return np.array([[0, -v[2], v[1]], [v[2], 0, -v[0]], [-v[1], v[0], 0]])
+
+
+def _exp(xi: np.ndarray) -> np.ndarray:
+    """SE(3) exponential of (rotation, translation), first-order translation (small steps)."""
+    T = np.eye(4)
+    T[:3, :3], _ = cv2.Rodrigues(xi[:3].reshape(3, 1))
+    T[:3, 3] = xi[3:]
+    return T
+
+
+def _adjoint(T: np.ndarray) -> np.ndarray:
+    """Ad_T on (rotation, translation): T Exp(xi) T^-1 = Exp(Ad_T xi)."""
+    R, t = T[:3, :3], T[:3, 3]
+    A = np.zeros((6, 6))
+    A[:3, :3] = R
+    A[3:, 3:] = R
+    A[3:, :3] = _skew(t) @ R
+    return A
+
+
+def _log_small(T: np.ndarray) -> np.ndarray:
+    r, _ = cv2.Rodrigues(T[:3, :3])
+    return np.concatenate([r[:, 0], T[:3, 3]])
+
+
+def align(ref: DenseFrame, cur: DenseFrame, guess_ref_cur: np.ndarray,
+          config: DenseConfig = DenseConfig()) -> DenseResult:
+    """T_ref_cur by point-to-plane ICP (left perturbation, reference points and normals fixed), pulled weakly
+    towards `guess_ref_cur` (the motion prior) so that directions the geometry leaves free stay there."""
+    T = np.array(guess_ref_cur, dtype=np.float64, copy=True)
+    prior_info = np.diag([1 / config.prior_sigma_r_rad ** 2] * 3 + [1 / config.prior_sigma_t_m ** 2] * 3)
+    H = np.zeros((6, 6))
+    share, rms = 0.0, np.inf
+    for level in range(len(config.levels)):
+        Kr = ref.K[level]
+        h, w = ref.vertices[level].shape[:2]
+        Vr = ref.vertices[level].reshape(-1, 3)
+        Nr = ref.normals[level].reshape(-1, 3)
+        stride = config.strides[level] if level < len(config.strides) else 1
+        P = cur.vertices[level][::stride, ::stride].reshape(-1, 3)
+        Pn = cur.normals[level][::stride, ::stride].reshape(-1, 3)
+        keep = np.isfinite(P[:, 2]) & np.isfinite(Pn[:, 0])
+        P, Pn = P[keep], Pn[keep]
+        if len(P) < 100:
+            return DenseResult(T, np.eye(6) * 1e-9, 0.0, np.inf, 0.0, False)
+        for _ in range(config.iterations[level]):
+            R, t = T[:3, :3].astype(np.float32), T[:3, 3].astype(np.float32)
+            q = P @ R.T + t
+            z = np.maximum(q[:, 2], 1e-3)
+            u = np.rint(q[:, 0] / z * Kr[0, 0] + Kr[0, 2]).astype(np.int32)
+            v = np.rint(q[:, 1] / z * Kr[1, 1] + Kr[1, 2]).astype(np.int32)
+            inside = (q[:, 2] > 0.1) & (u >= 0) & (u < w) & (v >= 0) & (v < h)
+            idx = v[inside] * w + u[inside]
+            qi, vr, nr = q[inside], Vr[idx], Nr[idx]
+            diff = qi - vr
+            d2 = np.einsum("ij,ij->i", diff, diff)
+            gate = config.max_point_distance_m[min(level, len(config.max_point_distance_m) - 1)]
+            ok = d2 < gate * gate  # nan (no reference point) compares false
+            # the same surface faces the same way: a corner's or an edge's mixed normal finds no partner
+            ok &= np.einsum("ij,ij->i", Pn[inside] @ R.T, nr) > config.min_normal_cos
+            qi, nr, diff = qi[ok], nr[ok], diff[ok]
+            if len(qi) < 50:
+                return DenseResult(T, np.eye(6) * 1e-9, 0.0, np.inf, 0.0, False)
+            r = np.einsum("ij,ij->i", nr, diff)
+            J = np.concatenate([np.cross(qi, nr), nr], axis=1)  # d r / d (rotation, translation), left
+            s = 3.0 * config.point_sigma_m  # Huber on the point residual
+            wts = np.where(np.abs(r) <= s, 1.0, s / np.maximum(np.abs(r), 1e-12)).astype(np.float32)
+            Jw = J * wts[:, None]
+            scale = 1.0 / (config.point_sigma_m ** 2 * config.correlation)
+            H = (Jw.T @ J).astype(np.float64) * scale
+            g = (Jw.T @ r).astype(np.float64) * scale
+            # the prior on the whole pose, as a residual of the current estimate against the guess
+            e_prior = _log_small(T @ geometry.invert(guess_ref_cur))
+            delta = np.linalg.solve(H + prior_info, -(g + prior_info @ e_prior))
+            T = _exp(delta) @ T
+            share = len(qi) / len(P)
+            rms = float(np.sqrt(np.mean(r.astype(np.float64) ** 2)))
+            if np.linalg.norm(delta[:3]) < config.converged_rad and np.linalg.norm(delta[3:]) < config.converged_m:
+                break
+    cond = min(_condition(H[:3, :3]), _condition(H[3:, 3:]))
+    ok = share >= config.min_inlier_share and rms <= config.max_rms_m and np.isfinite(rms)
+    # GTSAM's Between error is a right perturbation of T_ref_cur: xi_left = Ad_T xi_right
+    A = _adjoint(T)
+    info = A.T @ H @ A
+    return DenseResult(T, 0.5 * (info + info.T), share, rms, cond, bool(ok))
+
+
+def _condition(M: np.ndarray) -> float:
+    e = np.linalg.eigvalsh(0.5 * (M + M.T))
+    return float(max(e[0], 0.0) / max(e[-1], 1e-30))

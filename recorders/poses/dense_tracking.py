@@ -1,0 +1,110 @@
+"""Dense RGB-D tracking: every frame aligned to a keyframe by its depth alone, and revisited places closed.
+
+The second front end beside ORB (orb_odometry.py): it needs no corners, so it keeps measuring the motion on a
+plain wall or an untextured floor, and its measurements go to the factor graph (fusion.py) with their
+information matrices, where the wheels fill what the geometry leaves free. Each frame is aligned to the last
+keyframe (frame-to-keyframe drifts less than frame-to-frame); a new keyframe starts after 10 cm, 5 degrees or
+when the overlap drops. Each new keyframe is also aligned to the older keyframes its own estimate puts within
+0.5 m and 20 degrees (a robot turning on the spot or driving back sees them again): those loop constraints
+stop the heading from drifting with the turns.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from recorders import geometry
+from recorders.poses.dense_alignment import DenseConfig, DenseFrame, align, prepare
+
+
+@dataclass(frozen=True)
+class DenseTrackingConfig:
+    alignment: DenseConfig = field(default_factory=DenseConfig)
+    keyframe_translation_m: float = 0.10
+    keyframe_rotation_rad: float = math.radians(5.0)
+    keyframe_min_inlier_share: float = 0.7  # less overlap with the keyframe -> a new keyframe
+    loop_radius_m: float = 0.5
+    loop_angle_rad: float = math.radians(20.0)
+    loop_candidates: int = 3  # nearest older keyframes tried per new keyframe
+    loop_skip_recent: int = 5  # the latest keyframes are the chain's, not loops
+    loop_min_inlier_share: float = 0.6
+    # a loop starts from the estimate's guess, which may have drifted: a weak prior, more iterations
+    loop_alignment: DenseConfig = field(default_factory=lambda: DenseConfig(
+        iterations=(10, 6), prior_sigma_t_m=1.0, prior_sigma_r_rad=math.radians(30.0)))
+
+
+@dataclass
+class _Keyframe:
+    index: int
+    frame: DenseFrame
+    T_world_camera: np.ndarray  # the dense tracker's own estimate
+
+
+def _angle(T: np.ndarray) -> float:
+    return float(np.arccos(np.clip((np.trace(T[:3, :3]) - 1) / 2, -1, 1)))
+
+
+class DenseTracker:
+    """Feed frames in order with `track(index, depth_m, K, motion)`; `edges` and `loops` are the measurements
+    (reference frame, frame, T_ref_frame, information), `tracked` the frames it aligned."""
+
+    def __init__(self, config: DenseTrackingConfig = DenseTrackingConfig(),
+                 T_world_start: np.ndarray | None = None) -> None:
+        self.c = config
+        self.T0 = np.eye(4) if T_world_start is None else np.asarray(T_world_start, dtype=np.float64)
+        self.keyframes: list[_Keyframe] = []
+        self.edges: list[tuple[int, int, np.ndarray, np.ndarray]] = []
+        self.loops: list[tuple[int, int, np.ndarray, np.ndarray]] = []
+        self.tracked: set[int] = set()
+        self.poses: dict[int, np.ndarray] = {}
+        self._T_kf_last = np.eye(4)  # the last frame relative to the current keyframe
+        self._velocity = np.eye(4)
+
+    def track(self, index: int, depth_m: np.ndarray, K: np.ndarray, motion: np.ndarray | None = None) -> bool:
+        """motion: the camera's motion from the previous frame (wheel odometry through the mount); without it
+        the last motion is assumed again. Returns whether the frame was aligned."""
+        frame = prepare(depth_m, K, self.c.alignment)
+        if not self.keyframes:
+            self._new_keyframe(index, frame, self.T0)
+            return True
+        step = self._velocity if motion is None else motion
+        kf = self.keyframes[-1]
+        guess = self._T_kf_last @ step
+        result = align(kf.frame, frame, guess, self.c.alignment)
+        T_kf_cur = result.T_ref_cur if result.ok else guess
+        if result.ok:
+            self.edges.append((kf.index, index, result.T_ref_cur, result.information))
+            self.tracked.add(index)
+        self._velocity = geometry.invert(self._T_kf_last) @ T_kf_cur
+        pose = kf.T_world_camera @ T_kf_cur
+        self.poses[index] = pose
+        if (not result.ok or np.linalg.norm(T_kf_cur[:3, 3]) > self.c.keyframe_translation_m
+                or _angle(T_kf_cur) > self.c.keyframe_rotation_rad
+                or result.inlier_share < self.c.keyframe_min_inlier_share):
+            self._close_loops(index, frame, pose)
+            self._new_keyframe(index, frame, pose)
+        else:
+            self._T_kf_last = T_kf_cur
+        return result.ok
+
+    def _new_keyframe(self, index: int, frame: DenseFrame, pose: np.ndarray) -> None:
+        self.keyframes.append(_Keyframe(index, frame, pose))
+        self.poses[index] = pose
+        self._T_kf_last = np.eye(4)
+
+    def _close_loops(self, index: int, frame: DenseFrame, pose: np.ndarray) -> None:
+        older = self.keyframes[: -self.c.loop_skip_recent] if self.c.loop_skip_recent else self.keyframes
+        candidates = []
+        for kf in older:
+            rel = geometry.invert(kf.T_world_camera) @ pose
+            d, a = float(np.linalg.norm(rel[:3, 3])), _angle(rel)
+            if d < self.c.loop_radius_m and a < self.c.loop_angle_rad:
+                candidates.append((d / self.c.loop_radius_m + a / self.c.loop_angle_rad, kf, rel))
+        candidates.sort(key=lambda c: c[0])
+        for _, kf, rel in candidates[: self.c.loop_candidates]:
+            result = align(kf.frame, frame, rel, self.c.loop_alignment)
+            if result.ok and result.inlier_share >= self.c.loop_min_inlier_share:
+                self.loops.append((kf.index, index, result.T_ref_cur, result.information))
