@@ -23,6 +23,7 @@ import cv2
 REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO))
 
+from recorders import geometry  # noqa: E402
 from recorders.importing import ImportConfig, import_dataset  # noqa: E402
 from recorders.poses.dense_tracking import DenseTracker  # noqa: E402
 from recorders.poses.orb_odometry import OrbOdometry  # noqa: E402
@@ -46,6 +47,7 @@ def main(argv: list[str] | None = None) -> int:
             import_dataset(ImportConfig("tum", REPO / "samples" / "tum_fr3_teddy_36", session))
         with SessionReader(session) as reader:
             frames = [f for _, f in zip(range(args.frames), reader.frames(FrameConfig(pose_source="none")))]
+            mount = reader.static_transform()
     tracker = OrbOdometry()
     grays = [cv2.cvtColor(f.color, cv2.COLOR_RGB2GRAY) for f in frames]
     t0 = time.perf_counter()
@@ -54,10 +56,14 @@ def main(argv: list[str] | None = None) -> int:
     result = tracker.finish()
     wall = time.perf_counter() - t0
     fps = len(frames) / wall
+    # the wheels' motion through the mount, as `rnrnav poses` hands it over (none: constant velocity)
+    motions = [None] + [geometry.invert(mount) @ geometry.invert(a.T_odom_base) @ b.T_odom_base @ mount
+                        if mount is not None and a.T_odom_base is not None and b.T_odom_base is not None else None
+                        for a, b in zip(frames[:-1], frames[1:])]
     dense = DenseTracker()
     t0 = time.perf_counter()
-    for f in frames:
-        dense.track(f.index, f.depth_m, f.K)
+    for f, motion in zip(frames, motions):
+        dense.track(f.index, f.depth_m, f.K, motion)
     dense_wall = time.perf_counter() - t0
     both = len(frames) / (wall + dense_wall)
     w, h = frames[0].color.shape[1], frames[0].color.shape[0]

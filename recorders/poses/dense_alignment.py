@@ -80,7 +80,7 @@ def _nearest_surface_mean(P: np.ndarray, factor: int) -> np.ndarray:
     return V.astype(np.float32)
 
 
-def _points(depth_m: np.ndarray, K: np.ndarray, config: "DenseConfig") -> np.ndarray:
+def _points(depth_m: np.ndarray, K: np.ndarray, config: DenseConfig) -> np.ndarray:
     z = depth_m.astype(np.float32)
     z = np.where((z >= config.min_depth_m) & (z <= config.max_depth_m), z, np.nan)
     u = (np.arange(z.shape[1], dtype=np.float32) - np.float32(K[0, 2])) / np.float32(K[0, 0])
@@ -88,7 +88,7 @@ def _points(depth_m: np.ndarray, K: np.ndarray, config: "DenseConfig") -> np.nda
     return np.stack([z * u[None, :], z * v[:, None], z], axis=-1)
 
 
-def _first_level(depth_m: np.ndarray, K: np.ndarray, factor: int, config: "DenseConfig") -> np.ndarray:
+def _first_level(depth_m: np.ndarray, K: np.ndarray, factor: int, config: DenseConfig) -> np.ndarray:
     """_nearest_surface_mean(_points(depth)) for the full image, with OpenCV's block filters (several times
     faster than numpy's strided reductions on 640 x 480)."""
     h, w = depth_m.shape[0] // factor, depth_m.shape[1] // factor
@@ -112,7 +112,7 @@ def _first_level(depth_m: np.ndarray, K: np.ndarray, factor: int, config: "Dense
     return V.astype(np.float32)
 
 
-def prepare(depth_m: np.ndarray, K: np.ndarray, config: "DenseConfig" = None) -> DenseFrame:
+def prepare(depth_m: np.ndarray, K: np.ndarray, config: DenseConfig | None = None) -> DenseFrame:
     """Vertex and normal maps per level; the finest level from the image, each coarser one from the next."""
     config = config or DenseConfig()
     order = sorted(config.levels)  # fine to coarse
