@@ -104,3 +104,20 @@ def test_the_tracker_measures_a_turn_on_the_spot_and_closes_it_where_it_began():
     assert len(tracker.loops) >= 3
     for a, b, Z, _ in tracker.loops:
         assert errors(Z, geometry.invert(truth[a]) @ truth[b])[1] < 0.1
+
+
+def test_frames_of_one_keyframe_share_its_information_in_the_graph():
+    """Every frame aligned to one keyframe repeats that keyframe's error: the graph gets the chain edge (to the
+    next keyframe) at full weight and the frames in between splitting one measurement's worth."""
+    truth = [pose(0.02 * i, -0.4, 0.5 * i) for i in range(12)]  # 2 cm and 0.5 deg per frame
+    tracker = DenseTracker(T_world_start=truth[0])
+    for i, T in enumerate(truth):
+        tracker.track(i, render_depth(T, ROOM), K, motion=geometry.invert(truth[i - 1]) @ T if i else None)
+    keyframes = {kf.index for kf in tracker.keyframes}
+    assert len(keyframes) >= 2 and len(tracker.edges) == 11
+    raw = {(a, b): info for a, b, _, info in tracker.edges}
+    for a, b, _, info in tracker.span_edges():
+        n = sum(1 for a2, *_ in tracker.edges if a2 == a)
+        expected = raw[(a, b)] if b in keyframes else raw[(a, b)] / n
+        assert np.allclose(info, expected)
+    assert any(b not in keyframes for _, b, _, _ in tracker.edges)  # some frames did share

@@ -27,7 +27,8 @@ class DenseConfig:
     iterations: tuple[int, ...] = (6, 4)
     converged_rad: float = 1e-4  # a step smaller than this in rotation and in translation ends a level
     converged_m: float = 1e-4
-    strides: tuple[int, ...] = (1, 1)  # use every n-th pixel of the current frame per level (the reference keeps all)
+    strides: tuple[int, ...] = (2, 1)  # use every n-th pixel of the current frame per level (the reference keeps all)
+    min_points_for_stride: int = 1000  # ... where that leaves at least this many pixels
     min_depth_m: float = 0.5
     max_depth_m: float = 4.5
     max_point_distance_m: tuple[float, ...] = (0.3, 0.1)  # per level: a pair farther apart is not one surface
@@ -186,6 +187,8 @@ def align(ref: DenseFrame, cur: DenseFrame, guess_ref_cur: np.ndarray,
         Vr = ref.vertices[level].reshape(-1, 3)
         Nr = ref.normals[level].reshape(-1, 3)
         stride = config.strides[level] if level < len(config.strides) else 1
+        if h * w < config.min_points_for_stride * stride * stride:
+            stride = 1  # a small image keeps every point
         P = cur.vertices[level][::stride, ::stride].reshape(-1, 3)
         Pn = cur.normals[level][::stride, ::stride].reshape(-1, 3)
         keep = np.isfinite(P[:, 2]) & np.isfinite(Pn[:, 0])

@@ -12,6 +12,7 @@ stop the heading from drifting with the turns.
 from __future__ import annotations
 
 import math
+from collections import Counter
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -49,7 +50,8 @@ def _angle(T: np.ndarray) -> float:
 
 class DenseTracker:
     """Feed frames in order with `track(index, depth_m, K, motion)`; `edges` and `loops` are the measurements
-    (reference frame, frame, T_ref_frame, information), `tracked` the frames it aligned."""
+    (reference frame, frame, T_ref_frame, information), `span_edges()` the edges as a factor graph takes them,
+    `tracked` the frames it aligned."""
 
     def __init__(self, config: DenseTrackingConfig = DenseTrackingConfig(),
                  T_world_start: np.ndarray | None = None) -> None:
@@ -89,6 +91,17 @@ class DenseTracker:
         else:
             self._T_kf_last = T_kf_cur
         return result.ok
+
+    def span_edges(self) -> list[tuple[int, int, np.ndarray, np.ndarray]]:
+        """The edges for a factor graph: keyframe to next keyframe (the chain) with its full information, the
+        frames in between sharing theirs. They all measure against one keyframe's geometry, so their errors are
+        largely one error; with the full information each, a keyframe aligned a degree off in heading (a floor
+        and one far wall fix it poorly) would count once per frame through the wheels between them. Chosen on
+        the held-out apartment survey (docs/poses.md): ATE 0.0091 m with the full information everywhere,
+        0.0089 m shared, 0.0114 m with the chain shared too."""
+        keyframes = {kf.index for kf in self.keyframes}
+        count = Counter(a for a, _, _, _ in self.edges)
+        return [(a, b, Z, info if b in keyframes else info / count[a]) for a, b, Z, info in self.edges]
 
     def _new_keyframe(self, index: int, frame: DenseFrame, pose: np.ndarray) -> None:
         self.keyframes.append(_Keyframe(index, frame, pose))

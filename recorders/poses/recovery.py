@@ -143,7 +143,7 @@ def run_orb(reader: SessionReader, config: PoseRecoveryConfig,
     result = tracker.finish()
     spent += time.perf_counter() - t0
     if dense is not None and result.visual is not None:
-        result.visual.dense = dense.edges
+        result.visual.dense = dense.span_edges()
         result.visual.dense_loops = dense.loops
         result.visual.dense_tracked = dense.tracked - result.visual.tracked
         result.dense_s = dense_s
