@@ -40,7 +40,8 @@ def screenshot(url: str, out: Path, wait_s: float = 25.0, size: tuple[int, int] 
     if exe is None:
         raise RuntimeError("chromium is not installed (apt-get install chromium)")
     port = _free_port()
-    with tempfile.TemporaryDirectory() as profile:
+    # child processes (crashpad, the GPU process) may still write the profile after the browser exits
+    with tempfile.TemporaryDirectory(ignore_cleanup_errors=True) as profile:
         proc = subprocess.Popen([exe, "--headless=new", "--no-sandbox", "--use-angle=swiftshader",
                                  "--enable-unsafe-swiftshader", "--no-first-run", f"--user-data-dir={profile}",
                                  f"--window-size={size[0]},{size[1]}", "--remote-debugging-address=127.0.0.1",
