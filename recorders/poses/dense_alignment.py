@@ -201,16 +201,16 @@ def align(ref: DenseFrame, cur: DenseFrame, guess_ref_cur: np.ndarray,
             z = np.maximum(q[:, 2], 1e-3)
             u = np.rint(q[:, 0] / z * Kr[0, 0] + Kr[0, 2]).astype(np.int32)
             v = np.rint(q[:, 1] / z * Kr[1, 1] + Kr[1, 2]).astype(np.int32)
-            inside = (q[:, 2] > 0.1) & (u >= 0) & (u < w) & (v >= 0) & (v < h)
-            idx = v[inside] * w + u[inside]
-            qi, vr, nr = q[inside], Vr[idx], Nr[idx]
-            diff = qi - vr
+            inside = np.flatnonzero((q[:, 2] > 0.1) & (u >= 0) & (u < w) & (v >= 0) & (v < h))
+            diff = q[inside] - Vr[v[inside] * w + u[inside]]
             d2 = np.einsum("ij,ij->i", diff, diff)
             gate = config.max_point_distance_m[min(level, len(config.max_point_distance_m) - 1)]
-            ok = d2 < gate * gate  # nan (no reference point) compares false
+            near = d2 < gate * gate  # nan (no reference point) compares false
+            sel, diff = inside[near], diff[near]
+            nr = Nr[v[sel] * w + u[sel]]
             # the same surface faces the same way: a corner's or an edge's mixed normal finds no partner
-            ok &= np.einsum("ij,ij->i", Pn[inside] @ R.T, nr) > config.min_normal_cos
-            qi, nr, diff = qi[ok], nr[ok], diff[ok]
+            same = np.einsum("ij,ij->i", Pn[sel] @ R.T, nr) > config.min_normal_cos
+            qi, nr, diff = q[sel[same]], nr[same], diff[same]
             if len(qi) < 50:
                 return DenseResult(T, np.eye(6) * 1e-9, 0.0, np.inf, 0.0, False)
             r = np.einsum("ij,ij->i", nr, diff)
