@@ -121,3 +121,23 @@ def test_frames_of_one_keyframe_share_its_information_in_the_graph():
         expected = raw[(a, b)] if b in keyframes else raw[(a, b)] / n
         assert np.allclose(info, expected)
     assert any(b not in keyframes for _, b, _, _ in tracker.edges)  # some frames did share
+
+
+def test_turning_on_the_spot_again_adds_loops_but_no_loop_targets():
+    """Memory grows with the places and views covered, not with the time driven: a second turn on the same spot
+    keeps no new keyframe images, and still closes loops against the first turn's."""
+    yaws = range(0, 721, 4)
+    truth = [pose(0.3, -0.4, float(y)) for y in yaws]
+    Z_UP = np.array([[1.0, 0, 0, 0], [0, 0, 1, 0], [0, -1, 0, 0], [0, 0, 0, 1]])  # this file's y-down world, z up
+    tracker = DenseTracker(T_world_start=Z_UP @ truth[0])  # as on a robot: its bins are on the floor
+    kept_after_first_turn = None
+    for i, T in enumerate(truth):
+        tracker.track(i, render_depth(T, ROOM), K, motion=geometry.invert(truth[i - 1]) @ T if i else None)
+        if yaws[i] == 360:
+            kept_after_first_turn = sum(kf.frame is not None for kf in tracker.keyframes)
+            loops_after_first_turn = len(tracker.loops)
+    kept = sum(kf.frame is not None for kf in tracker.keyframes)
+    # the first turn's targets, plus at most the recent window (loop_skip_recent) and one bin boundary's worth
+    assert kept <= kept_after_first_turn + tracker.c.loop_skip_recent + 2
+    assert len(tracker.keyframes) > kept + 20
+    assert len(tracker.loops) > loops_after_first_turn + 10

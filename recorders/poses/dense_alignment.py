@@ -137,7 +137,9 @@ def prepare(depth_m: np.ndarray, K: np.ndarray, config: DenseConfig | None = Non
             n = np.cross(dx, dy)
             n /= np.linalg.norm(n, axis=-1, keepdims=True) + 1e-12
             # a neighbour across a depth edge makes a meaningless normal
-            step = 0.1 * z * f / 4
+            # neighbours two pixels apart lie 2 z / fx apart on a surface facing the camera: a jump of 6.5x that
+            # (0.1 z at 1/4 of a 640 x 480 image) is an edge, whatever the image size
+            step = 13.1 * z / (K[0, 0] / f)
             jump = (np.linalg.norm(dx, axis=-1) > step) | (np.linalg.norm(dy, axis=-1) > step)
         n[jump] = np.nan
         verts.append(V)

@@ -13,7 +13,7 @@ from __future__ import annotations
 
 import math
 from collections import Counter
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
@@ -32,15 +32,23 @@ class DenseTrackingConfig:
     loop_candidates: int = 3  # nearest older keyframes tried per new keyframe
     loop_skip_recent: int = 5  # the latest keyframes are the chain's, not loops
     loop_min_inlier_share: float = 0.6
+    loop_bin_m: float = 0.25  # one loop target per cell and heading bin (_retire)
+    loop_bin_rad: float = math.radians(15.0)
     # a loop starts from the estimate's guess, which may have drifted: a weak prior, more iterations
-    loop_alignment: DenseConfig = field(default_factory=lambda: DenseConfig(
-        iterations=(10, 6), prior_sigma_t_m=1.0, prior_sigma_r_rad=math.radians(30.0)))
+    loop_iterations: tuple[int, ...] = (10, 6)
+    loop_prior_sigma_t_m: float = 1.0
+    loop_prior_sigma_r_rad: float = math.radians(30.0)
+
+    def loop_alignment(self) -> DenseConfig:
+        """The alignment's settings (levels, gates: the frames were prepared with them) with the loop's prior."""
+        return replace(self.alignment, iterations=self.loop_iterations, prior_sigma_t_m=self.loop_prior_sigma_t_m,
+                       prior_sigma_r_rad=self.loop_prior_sigma_r_rad)
 
 
 @dataclass
 class _Keyframe:
     index: int
-    frame: DenseFrame
+    frame: DenseFrame | None  # None once retired as a loop target
     T_world_camera: np.ndarray  # the dense tracker's own estimate
 
 
@@ -64,6 +72,8 @@ class DenseTracker:
         self.poses: dict[int, np.ndarray] = {}
         self._T_kf_last = np.eye(4)  # the last frame relative to the current keyframe
         self._velocity = np.eye(4)
+        self._loop_config = config.loop_alignment()
+        self._targets: set[tuple[int, int, int]] = set()  # bins that hold a loop target (_retire)
 
     def track(self, index: int, depth_m: np.ndarray, K: np.ndarray, motion: np.ndarray | None = None) -> bool:
         """motion: the camera's motion from the previous frame (wheel odometry through the mount); without it
@@ -94,7 +104,7 @@ class DenseTracker:
 
     def span_edges(self) -> list[tuple[int, int, np.ndarray, np.ndarray]]:
         """The edges for a factor graph: keyframe to next keyframe (the chain) with its full information, the
-        frames in between sharing theirs. They all measure against one keyframe's geometry, so their errors are
+        frames in between with theirs divided by the number of edges from their keyframe. They all measure against one keyframe's geometry, so their errors are
         largely one error; with the full information each, a keyframe aligned a degree off in heading (a floor
         and one far wall fix it poorly) would count once per frame through the wheels between them. Chosen on
         the held-out apartment survey (docs/poses.md): ATE 0.0091 m with the full information everywhere,
@@ -107,17 +117,36 @@ class DenseTracker:
         self.keyframes.append(_Keyframe(index, frame, pose))
         self.poses[index] = pose
         self._T_kf_last = np.eye(4)
+        self._retire(len(self.keyframes) - 1 - self.c.loop_skip_recent)
+
+    def _retire(self, slot: int) -> None:
+        """A keyframe leaving the recent window keeps its images (0.6 MB at 640 x 480) as a loop target only
+        if no earlier target holds its place (a cell of loop_bin_m and a heading bin of loop_bin_rad): memory
+        grows with the area and the views covered, not with the time driven."""
+        if slot < 0:
+            return
+        kf = self.keyframes[slot]
+        x, y = kf.T_world_camera[0, 3], kf.T_world_camera[1, 3]
+        axis = kf.T_world_camera[:3, 2]
+        key = (int(np.floor(x / self.c.loop_bin_m)), int(np.floor(y / self.c.loop_bin_m)),
+               int(np.floor((math.atan2(axis[1], axis[0]) + math.pi) / self.c.loop_bin_rad)))
+        if key in self._targets:
+            kf.frame = None
+        else:
+            self._targets.add(key)
 
     def _close_loops(self, index: int, frame: DenseFrame, pose: np.ndarray) -> None:
         older = self.keyframes[: -self.c.loop_skip_recent] if self.c.loop_skip_recent else self.keyframes
         candidates = []
         for kf in older:
+            if kf.frame is None:
+                continue
             rel = geometry.invert(kf.T_world_camera) @ pose
             d, a = float(np.linalg.norm(rel[:3, 3])), _angle(rel)
             if d < self.c.loop_radius_m and a < self.c.loop_angle_rad:
                 candidates.append((d / self.c.loop_radius_m + a / self.c.loop_angle_rad, kf, rel))
         candidates.sort(key=lambda c: c[0])
         for _, kf, rel in candidates[: self.c.loop_candidates]:
-            result = align(kf.frame, frame, rel, self.c.loop_alignment)
+            result = align(kf.frame, frame, rel, self._loop_config)
             if result.ok and result.inlier_share >= self.c.loop_min_inlier_share:
                 self.loops.append((kf.index, index, result.T_ref_cur, result.information))
