@@ -70,19 +70,23 @@ def test_the_motion_between_two_depth_images_is_recovered_from_a_wrong_guess():
 
 
 def test_a_corridor_leaves_the_motion_along_it_to_the_prior_and_says_so():
-    A, B = pose(0.0, 0.0, 0.0), pose(0.05, 0.30, 2.0)  # 30 cm along the corridor, 5 cm across
+    A, B = pose(0.0, 0.0, 0.0), pose(0.05, 0.30, 20.0)  # 30 cm along the corridor, 5 cm across, turned 20 deg
     ref, cur = prepare(render_depth(A, CORRIDOR, box=False), K), prepare(render_depth(B, CORRIDOR, box=False), K)
     truth = geometry.invert(A) @ B
     guess = truth.copy()
     guess[:3, 3] += [-0.03, 0.0, -0.12]  # the prior: 3 cm off across, 12 cm short along the corridor
     result = align(ref, cur, guess)
+    assert result.ok
     across = abs(result.T_ref_cur[0, 3] - truth[0, 3])
     along = result.T_ref_cur[2, 3] - truth[2, 3]
     assert across < 0.005  # the walls fix the lateral position
-    assert along == np.float64(along) and abs(along + 0.12) < 0.02  # nothing fixes the axial one: the prior's
-    # the information (GTSAM tangent: rotation, translation) is all but zero along the corridor's axis
+    assert abs(along + 0.12) < 0.02  # nothing fixes the axial one: it stays the prior's
+    # the information (GTSAM tangent: rotation, translation; right perturbation, so translation in the current
+    # camera's axes) is all but zero along the corridor's axis seen from the current camera: R^T e_z, 20 deg
+    # away from the current camera's own z (a left-perturbation matrix would put it on ref's z instead)
     e, vecs = np.linalg.eigh(result.information[3:, 3:])
-    assert abs(vecs[2, 0]) > 0.99 and e[0] < 1e-3 * e[-1]
+    axis_in_cur = result.T_ref_cur[:3, :3].T @ np.array([0.0, 0.0, 1.0])
+    assert abs(vecs[:, 0] @ axis_in_cur) > 0.995 and e[0] < 1e-3 * e[-1]
 
 
 def test_no_depth_is_no_alignment():
