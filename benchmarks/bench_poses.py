@@ -60,7 +60,10 @@ def main(argv: list[str] | None = None) -> int:
     motions = [None] + [geometry.invert(mount) @ geometry.invert(a.T_odom_base) @ b.T_odom_base @ mount
                         if mount is not None and a.T_odom_base is not None and b.T_odom_base is not None else None
                         for a, b in zip(frames[:-1], frames[1:])]
-    dense = DenseTracker()
+    # started, as `rnrnav poses` does, at the camera on the robot at the odometry origin (z up: its loop targets
+    # are binned on the floor)
+    start = frames[0].T_odom_base @ mount if mount is not None and frames[0].T_odom_base is not None else None
+    dense = DenseTracker(T_world_start=start)
     t0 = time.perf_counter()
     for f, motion in zip(frames, motions):
         dense.track(f.index, f.depth_m, f.K, motion)

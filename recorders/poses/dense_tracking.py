@@ -63,6 +63,9 @@ class DenseTracker:
 
     def __init__(self, config: DenseTrackingConfig = DenseTrackingConfig(),
                  T_world_start: np.ndarray | None = None) -> None:
+        """T_world_start: the first camera's pose in a z-up world (a robot's: the camera on it at the odometry
+        origin), where the loop targets are binned on the floor; the identity (a camera's own frame) works but
+        bins them on a vertical plane."""
         self.c = config
         self.T0 = np.eye(4) if T_world_start is None else np.asarray(T_world_start, dtype=np.float64)
         self.keyframes: list[_Keyframe] = []
