@@ -33,18 +33,24 @@ def rel(T: list[np.ndarray], a: int, b: int) -> np.ndarray:
     return geometry.invert(T[a]) @ T[b]
 
 
-def test_vision_corrects_the_wheels_drift_and_the_wheels_pose_what_vision_lost():
-    truth = loop_drive()
-    n = len(truth)
-    # wheels: a heading bias of 0.02 deg per frame (8 deg over the loop) and 1 % scale error
+def biased_wheels(truth: list[np.ndarray], creep_m: float = 0.0) -> dict[int, np.ndarray]:
+    """Wheels with a heading bias of 0.02 deg per frame (8 deg over the loop), a 1 % scale error and, optionally,
+    the camera's height creeping up by creep_m per frame."""
     odom, T = {}, truth[0].copy()
-    for k in range(n):
+    for k in range(len(truth)):
         if k:
             d = rel(truth, k - 1, k)
             d[:3, 3] *= 1.01
             T = T @ d @ geometry.invert(MOUNT) @ planar(0, 0, math.radians(0.02)) @ MOUNT
         odom[k] = T.copy()
-        odom[k][2, 3] += 0.0005 * k  # and the camera's height creeping up (0.2 m by the end)
+        odom[k][2, 3] += creep_m * k
+    return odom
+
+
+def test_vision_corrects_the_wheels_drift_and_the_wheels_pose_what_vision_lost():
+    truth = loop_drive()
+    n = len(truth)
+    odom = biased_wheels(truth, creep_m=0.0005)  # the height 0.2 m too high by the end
     # vision: keyframes every 10 frames, tracked everywhere but frames 150-229, and one loop closure
     vis = VisualConstraints()
     tracked = [k for k in range(n) if not 150 <= k < 230]
@@ -80,13 +86,7 @@ def test_dense_alignment_poses_what_orb_lost_and_leaves_what_it_cannot_see_to_th
     along the optical axis: its information says so, and its wrong forward translation there must not count."""
     truth = loop_drive()
     n = len(truth)
-    odom, T = {}, truth[0].copy()
-    for k in range(n):
-        if k:
-            d = rel(truth, k - 1, k)
-            d[:3, 3] *= 1.01
-            T = T @ d @ geometry.invert(MOUNT) @ planar(0, 0, math.radians(0.02)) @ MOUNT
-        odom[k] = T.copy()
+    odom = biased_wheels(truth)
     vis = VisualConstraints(tracked={k for k in range(n) if not 150 <= k < 230})
     full = np.diag([1 / math.radians(0.05) ** 2] * 3 + [1 / 0.002 ** 2] * 3)
     blind = full.copy()

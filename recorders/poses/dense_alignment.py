@@ -56,11 +56,7 @@ class DenseResult:
     information: np.ndarray  # (6, 6) in GTSAM's Pose3 tangent order (rotation, translation), right perturbation
     inlier_share: float
     rms_m: float
-    condition: float
     ok: bool
-
-    def describe(self) -> str:
-        return f"inliers {self.inlier_share:.0%}, rms {self.rms_m * 100:.1f} cm, condition {self.condition:.1e}"
 
 
 def _nearest_surface_mean(P: np.ndarray, factor: int) -> np.ndarray:
@@ -196,7 +192,7 @@ def align(ref: DenseFrame, cur: DenseFrame, guess_ref_cur: np.ndarray,
         keep = np.isfinite(P[:, 2]) & np.isfinite(Pn[:, 0])
         P, Pn = P[keep], Pn[keep]
         if len(P) < 100:
-            return DenseResult(T, np.eye(6) * 1e-9, 0.0, np.inf, 0.0, False)
+            return DenseResult(T, np.eye(6) * 1e-9, 0.0, np.inf, False)
         for _ in range(config.iterations[level]):
             R, t = T[:3, :3].astype(np.float32), T[:3, 3].astype(np.float32)
             q = P @ R.T + t
@@ -214,7 +210,7 @@ def align(ref: DenseFrame, cur: DenseFrame, guess_ref_cur: np.ndarray,
             same = np.einsum("ij,ij->i", Pn[sel] @ R.T, nr) > config.min_normal_cos
             qi, nr, diff = q[sel[same]], nr[same], diff[same]
             if len(qi) < 50:
-                return DenseResult(T, np.eye(6) * 1e-9, 0.0, np.inf, 0.0, False)
+                return DenseResult(T, np.eye(6) * 1e-9, 0.0, np.inf, False)
             r = np.einsum("ij,ij->i", nr, diff)
             J = np.concatenate([np.cross(qi, nr), nr], axis=1)  # d r / d (rotation, translation), left
             s = 3.0 * config.point_sigma_m  # Huber on the point residual
@@ -231,14 +227,9 @@ def align(ref: DenseFrame, cur: DenseFrame, guess_ref_cur: np.ndarray,
             rms = float(np.sqrt(np.mean(r.astype(np.float64) ** 2)))
             if np.linalg.norm(delta[:3]) < config.converged_rad and np.linalg.norm(delta[3:]) < config.converged_m:
                 break
-    cond = min(_condition(H[:3, :3]), _condition(H[3:, 3:]))
     ok = share >= config.min_inlier_share and rms <= config.max_rms_m and np.isfinite(rms)
     # GTSAM's Between error is a right perturbation of T_ref_cur: xi_left = Ad_T xi_right
     A = _adjoint(T)
     info = A.T @ H @ A
-    return DenseResult(T, 0.5 * (info + info.T), share, rms, cond, bool(ok))
+    return DenseResult(T, 0.5 * (info + info.T), share, rms, bool(ok))
 
-
-def _condition(M: np.ndarray) -> float:
-    e = np.linalg.eigvalsh(0.5 * (M + M.T))
-    return float(max(e[0], 0.0) / max(e[-1], 1e-30))

@@ -2,9 +2,10 @@
 
 Nodes: every RGB-D frame's camera pose. Factors:
 - odometry between consecutive frames: the base's motion from /odom moved to the camera through the mount,
-  sigma growing with the motion (ODOM_SIGMA_*); frames where vision fails keep a pose from the wheels;
+  variances growing with the motion (ODOM_VAR_*); frames where vision fails keep a pose from the wheels;
 - vision: the ORB tracker's keyframe chain, every tracked frame to its keyframe, and its loop closures
-  (Huber on the chain, Cauchy on loops, so one wrong match cannot drag the graph);
+  (Huber on the chain, Cauchy on loops, so one wrong match cannot drag the graph); dense depth alignment's
+  keyframe edges and loops (dense_tracking.py) with their own information matrices (Huber);
 - the floor: a robot's base keeps its height and its roll and pitch while it drives; a prior on those three
   per frame (yaw and position free), carried to the camera through the mount, re-centred once;
 - the gauge: frame 0 at its odometry pose through the mount (z up, floor at z = 0).
@@ -22,14 +23,8 @@ import numpy as np
 
 from recorders import geometry
 
-# Wheel odometry between two frames: sigma = base + share of the motion (documented defaults; the simulated
-# Jackal's drift is about 1 % of the distance plus a per-robot 0.5 % scale error).
-ODOM_SIGMA_T_M = 0.002
-ODOM_SIGMA_T_SHARE = 0.05
-ODOM_SIGMA_R_RAD = math.radians(0.1)
-ODOM_SIGMA_R_SHARE = 0.05
-ODOM_SIGMA_R_PER_M = math.radians(2.0)  # heading drift per metre driven
-ODOM_BASE_MODEL = True
+# Wheel odometry between two frames, in the base frame (documented defaults, the probabilistic-robotics model:
+# variances per metre driven and per radian turned; the simulated Jackal's are the same kind).
 ODOM_VAR_YAW_0 = math.radians(0.05) ** 2
 ODOM_VAR_YAW_PER_M = 1e-4  # rad^2 per metre driven (0.6 deg per metre as a random walk)
 ODOM_VAR_YAW_PER_RAD = 2.5e-3  # rad^2 per radian turned (2 % of a full turn)
@@ -116,18 +111,13 @@ def _sigmas(rot: float, trans: float):
     return gtsam.noiseModel.Diagonal.Sigmas(np.array([rot] * 3 + [trans] * 3))
 
 
-def odometry_noise(Z: np.ndarray, T_base_camera: np.ndarray | None = None):
-    """Noise of the wheels' camera motion Z between two frames. With the mount, the probabilistic-robotics
+def odometry_noise(Z: np.ndarray, T_base_camera: np.ndarray):
+    """Noise of the wheels' camera motion Z between two frames: the probabilistic-robotics
     odometry model in the base frame: variances growing linearly with the distance driven and the angle
     turned (so they add up over frames whatever the frame rate), heading and along-track from the wheels,
     roll, pitch and height loose (the wheels do not see the body rock; the floor prior holds them)."""
     import gtsam
 
-    if T_base_camera is None or not ODOM_BASE_MODEL:
-        d = float(np.linalg.norm(Z[:3, 3]))
-        turn = float(np.arccos(np.clip((np.trace(Z[:3, :3]) - 1) / 2, -1, 1)))
-        return _sigmas(ODOM_SIGMA_R_RAD + ODOM_SIGMA_R_SHARE * turn + ODOM_SIGMA_R_PER_M * d,
-                       ODOM_SIGMA_T_M + ODOM_SIGMA_T_SHARE * d)
     B = T_base_camera @ Z @ geometry.invert(T_base_camera)  # the base's motion
     ds = float(np.hypot(B[0, 3], B[1, 3]))
     dth = abs(math.atan2(B[1, 0], B[0, 0]))
@@ -210,7 +200,7 @@ def fuse(odometry_camera: dict[int, np.ndarray], vision: VisualConstraints, T_mo
     # tracker's own estimate within 0.5 m and 20 deg, so they cannot jump to a look-alike place elsewhere, and the
     # loop gate (no slip term) rejected the right ones after turns on the spot (held-out survey: ATE 0.0089 m
     # this way, 0.035 m with the loop gate and Cauchy).
-    for a, b, Z, info in list(getattr(vision, "dense", [])) + list(getattr(vision, "dense_loops", [])):
+    for a, b, Z, info in vision.dense + vision.dense_loops:
         if a in known and b in known and a != b:
             O = geometry.invert(odometry_camera[a]) @ odometry_camera[b]
             if not agrees_with_wheels(Z, O, abs(along[b] - along[a]), turned_rad=abs(turned[b] - turned[a])):
@@ -235,7 +225,7 @@ def fuse(odometry_camera: dict[int, np.ndarray], vision: VisualConstraints, T_mo
         current = gtsam.LevenbergMarquardtOptimizer(g, current, params).optimize()
     solve_s = time.perf_counter() - t0
     poses = {f: current.atPose3(X(f)).matrix() for f in frames}
-    dense_tracked = set(getattr(vision, "dense_tracked", set())) & dense_added  # only what the graph kept
+    dense_tracked = vision.dense_tracked & dense_added  # only what the graph kept
     quality = {f: "tracked" if f in vision.tracked else "dense" if f in dense_tracked else "odometry" for f in frames}
     return FusionResult(poses, quality, solve_s, n_base + (len(frames) if floor else 0), float(error_before),
                         float(graph.error(current)), rejected)

@@ -213,7 +213,7 @@ def recover_poses(config: PoseRecoveryConfig) -> PoseRecoveryResult:
                                "error_after": round(fused.error_after, 1), "rejected": fused.rejected}
             if track.visual.dense or track.visual.dense_loops:
                 extra["dense"] = {"alignments": len(track.visual.dense), "loops": len(track.visual.dense_loops),
-                                  "seconds": round(getattr(track, "dense_s", 0.0), 2)}
+                                  "seconds": round(track.dense_s, 2)}
         if config.method == "colmap":
             from recorders.poses.colmap_refine import refine_with_colmap
 
