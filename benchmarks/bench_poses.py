@@ -65,8 +65,8 @@ def main(argv: list[str] | None = None) -> int:
     start = frames[0].T_odom_base @ mount if mount is not None and frames[0].T_odom_base is not None else None
     dense = DenseTracker(T_world_start=start)
     t0 = time.perf_counter()
-    for f, motion in zip(frames, motions):
-        dense.track(f.index, f.depth_m, f.K, motion)
+    for f, motion, g in zip(frames, motions, grays):
+        dense.track(f.index, f.depth_m, f.K, motion, g)  # depth and intensity, as `rnrnav poses` aligns them
     dense_wall = time.perf_counter() - t0
     both = len(frames) / (wall + dense_wall)
     w, h = frames[0].color.shape[1], frames[0].color.shape[0]

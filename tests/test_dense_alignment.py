@@ -22,6 +22,20 @@ CORRIDOR = [(np.array([1.0, 0, 0]), -1.0), (np.array([-1.0, 0, 0]), -1.0),
 
 def render_depth(T_world_camera: np.ndarray, planes, box: bool = True) -> np.ndarray:
     """Depth (z in the camera) of the first plane n.x + d = 0 each pixel's ray meets (inside the room)."""
+    return _render(T_world_camera, planes, box)[0]
+
+
+def render_gray(T_world_camera: np.ndarray, planes, box: bool = True) -> np.ndarray:
+    """The grey image of the same view: a texture painted on every surface (smooth, not periodic within a few
+    metres, so a 12 cm wrong guess lies inside its basin)."""
+    _, points = _render(T_world_camera, planes, box)
+    x, y, z = points[..., 0], points[..., 1], points[..., 2]
+    tex = (0.5 + 0.2 * np.sin(2 * np.pi * z / 1.1 + 0.7 * y) + 0.12 * np.sin(2 * np.pi * z / 0.37 + 2.0 * y + x)
+           + 0.1 * np.sin(2 * np.pi * (y + 0.5 * x) / 0.6))
+    return np.clip(np.nan_to_num(tex, nan=0.0) * 255, 0, 255).astype(np.uint8)
+
+
+def _render(T_world_camera: np.ndarray, planes, box: bool) -> tuple[np.ndarray, np.ndarray]:
     h, w = 240, 320
     u, v = np.meshgrid(np.arange(w), np.arange(h))
     rays_c = np.stack([(u - K[0, 2]) / K[0, 0], (v - K[1, 2]) / K[1, 1], np.ones_like(u, dtype=float)], -1)
@@ -41,7 +55,8 @@ def render_depth(T_world_camera: np.ndarray, planes, box: bool = True) -> np.nda
         hit = (tn <= tf) & (tn > 0)
         t_best = np.where(hit & (tn < t_best), tn, t_best)
     depth = t_best  # rays_c has z = 1, so the ray parameter is the depth
-    return np.where(np.isfinite(depth) & (depth < 4.5), depth, 0.0).astype(np.float32)
+    points = o + rays * np.where(np.isfinite(depth), depth, np.nan)[..., None]
+    return np.where(np.isfinite(depth) & (depth < 4.5), depth, 0.0).astype(np.float32), points
 
 
 def pose(x: float, z: float, yaw_deg: float) -> np.ndarray:
@@ -87,6 +102,22 @@ def test_a_corridor_leaves_the_motion_along_it_to_the_prior_and_says_so():
     e, vecs = np.linalg.eigh(result.information[3:, 3:])
     axis_in_cur = result.T_ref_cur[:3, :3].T @ np.array([0.0, 0.0, 1.0])
     assert abs(vecs[:, 0] @ axis_in_cur) > 0.995 and e[0] < 1e-3 * e[-1]
+
+
+def test_texture_fixes_the_motion_along_the_corridor_that_its_walls_leave_free():
+    """The photometric term: the same corridor, painted, with the frames' grey images. The intensity residuals
+    pull the axial motion from the wrong prior to the truth, and the information says the axis is now fixed."""
+    A, B = pose(0.0, 0.0, 0.0), pose(0.05, 0.30, 20.0)
+    ref = prepare(render_depth(A, CORRIDOR, box=False), K, gray=render_gray(A, CORRIDOR, box=False))
+    cur = prepare(render_depth(B, CORRIDOR, box=False), K, gray=render_gray(B, CORRIDOR, box=False))
+    truth = geometry.invert(A) @ B
+    guess = truth.copy()
+    guess[:3, 3] += [-0.03, 0.0, -0.12]
+    result = align(ref, cur, guess)
+    t_err, r_err = errors(result.T_ref_cur, truth)
+    assert result.ok and t_err < 0.01 and r_err < 0.3, (t_err, r_err)  # depth alone: 0.12 m off
+    e, vecs = np.linalg.eigh(result.information[3:, 3:])
+    assert e[0] > 0.02 * e[-1]  # no direction left to the prior any more (depth alone: 7e-5)
 
 
 def test_no_depth_is_no_alignment():

@@ -196,4 +196,4 @@ def test_a_simulated_robot_survey_is_posed_everywhere_by_orb_dense_alignment_and
         write_tum_trajectory(tmp_path / f"{name}.tum", Trajectory.from_lists(stamps, [poses[s] for s in stamps]), name)
     fused_ate, n = ate_rmse(tmp_path / "truth.tum", out.with_suffix(".tum"))
     wheels_ate, _ = ate_rmse(tmp_path / "truth.tum", tmp_path / "wheels.tum")
-    assert n == 241 and fused_ate < 0.5 * wheels_ate, (fused_ate, wheels_ate)  # measured 5.8 mm against 17 mm
+    assert n == 241 and fused_ate < 0.5 * wheels_ate, (fused_ate, wheels_ate)  # measured 3.3 mm against 17 mm (5.8 mm by depth alone)

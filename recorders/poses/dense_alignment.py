@@ -1,8 +1,9 @@
-"""Dense RGB-D alignment: point-to-plane ICP with projective association, coarse to fine.
+"""Dense RGB-D alignment: point-to-plane ICP with projective association and an intensity term, coarse to fine.
 
 The ORB tracker needs corners; a plain wall, a floor of identical tiles or a dim corridor has too few, but its
-depth still has shape. This front end aligns a frame's depth to a reference frame's (KinectFusion's projective
-point-to-plane ICP, Newcombe et al. 2011), needing no features. Its Gauss-Newton information matrix says which
+depth still has shape and its surfaces still have shading and texture. This front end aligns a frame's depth to
+a reference frame's (KinectFusion's projective point-to-plane ICP, Newcombe et al. 2011) and, at the fine level,
+its grey values to the reference image's (the photometric error of dense RGB-D odometry), needing no features. Its Gauss-Newton information matrix says which
 directions the geometry fixes: a corridor's parallel walls leave motion along the corridor free, and the motion
 prior (the wheels) fills exactly those directions, both here (a weak prior term) and in the factor graph
 (the information handed on without the prior).
@@ -39,6 +40,12 @@ class DenseConfig:
     prior_sigma_r_rad: float = np.radians(2.0)
     min_inlier_share: float = 0.35  # of the current frame's valid points, associated at the finest level
     max_rms_m: float = 0.02
+    # the photometric term (frames prepared with an intensity image): each associated point's intensity
+    # against the reference image's at its projection, so texture on a floor or a wall fixes the motion its
+    # flat geometry leaves free; brightness offset between the frames removed (auto-exposure)
+    intensity_sigma: float = 0.03  # of [0, 1] grey values
+    photometric_levels: tuple[int, ...] = (4,)  # the levels (factors) that use it: the finest alone was as good as both and faster (docs/poses.md)
+    min_gradient: float = 0.01  # points whose grey value changes less per pixel add (almost) nothing: skipped
 
 
 @dataclass
@@ -48,6 +55,7 @@ class DenseFrame:
     vertices: list[np.ndarray]  # (h, w, 3) camera frame, nan where invalid
     normals: list[np.ndarray]  # (h, w, 3) unit, nan where invalid
     K: list[np.ndarray]
+    intensity: list[np.ndarray] | None = None  # (h, w, 3): grey value [0, 1] and its x, y gradients per pixel
 
 
 @dataclass
@@ -109,8 +117,22 @@ def _first_level(depth_m: np.ndarray, K: np.ndarray, factor: int, config: DenseC
     return V.astype(np.float32)
 
 
-def prepare(depth_m: np.ndarray, K: np.ndarray, config: DenseConfig | None = None) -> DenseFrame:
-    """Vertex and normal maps per level; the finest level from the image, each coarser one from the next."""
+def _intensity_level(gray: np.ndarray, factor: int) -> np.ndarray:
+    """The grey image's block means at one level, with central-difference gradients (zero at the border)."""
+    h, w = gray.shape[0] // factor, gray.shape[1] // factor
+    g = gray[: h * factor, : w * factor].astype(np.float32) * np.float32(1 / 255)
+    I = cv2.resize(g, (w, h), interpolation=cv2.INTER_AREA) if factor > 1 else g
+    out = np.zeros((h, w, 3), np.float32)
+    out[..., 0] = I
+    out[:, 1:-1, 1] = 0.5 * (I[:, 2:] - I[:, :-2])
+    out[1:-1, :, 2] = 0.5 * (I[2:] - I[:-2])
+    return out
+
+
+def prepare(depth_m: np.ndarray, K: np.ndarray, config: DenseConfig | None = None,
+            gray: np.ndarray | None = None) -> DenseFrame:
+    """Vertex and normal maps per level; the finest level from the image, each coarser one from the next.
+    With `gray` (uint8, registered to the depth) the frame also carries its intensity for the photometric term."""
     config = config or DenseConfig()
     order = sorted(config.levels)  # fine to coarse
     maps: dict[int, np.ndarray] = {}
@@ -141,7 +163,23 @@ def prepare(depth_m: np.ndarray, K: np.ndarray, config: DenseConfig | None = Non
         verts.append(V)
         norms.append(n)
         Ks.append(scale_intrinsics(K, 1.0 / f))
-    return DenseFrame(verts, norms, Ks)
+    intensity = None if gray is None else [_intensity_level(gray, f) for f in config.levels]
+    return DenseFrame(verts, norms, Ks, intensity)
+
+
+def _bilinear(img: np.ndarray, u: np.ndarray, v: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """img (h, w, 3) at sub-pixel (u, v) (OpenCV's remap, in C); also whether all four neighbours lie inside."""
+    h, w = img.shape[:2]
+    ok = (u >= 0) & (v >= 0) & (u < w - 1) & (v < h - 1)
+    val = cv2.remap(img, u.astype(np.float32).reshape(-1, 1), v.astype(np.float32).reshape(-1, 1), cv2.INTER_LINEAR,
+                    borderMode=cv2.BORDER_REPLICATE)
+    return val.reshape(-1, 3), ok
+
+
+def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Row-wise a x b for (n, 3) arrays (np.cross's axis handling costs more than the products here)."""
+    return np.stack([a[:, 1] * b[:, 2] - a[:, 2] * b[:, 1], a[:, 2] * b[:, 0] - a[:, 0] * b[:, 2],
+                     a[:, 0] * b[:, 1] - a[:, 1] * b[:, 0]], axis=1)
 
 
 def _skew(v: np.ndarray) -> np.ndarray:
@@ -171,6 +209,29 @@ def _log_small(T: np.ndarray) -> np.ndarray:
     return np.concatenate([r[:, 0], T[:3, 3]])
 
 
+def _photometric_rows(q: np.ndarray, I_cur: np.ndarray, I_ref: np.ndarray, K: np.ndarray,
+                      config: DenseConfig) -> tuple[np.ndarray, np.ndarray]:
+    """Normal equations of the intensity residuals I_ref(pi(q)) - I_cur - offset for points q already
+    associated geometrically (the same surface, so no occlusion), left perturbation like the geometric rows."""
+    z = q[:, 2]
+    u = q[:, 0] / z * K[0, 0] + K[0, 2]
+    v = q[:, 1] / z * K[1, 1] + K[1, 2]
+    val, ok = _bilinear(I_ref, u, v)
+    if ok.sum() < 50:
+        return np.zeros((6, 6)), np.zeros(6)
+    val, qq, Ic, z = val[ok], q[ok], I_cur[ok], z[ok]
+    r = val[:, 0] - Ic
+    r = r - np.median(r)  # the brightness offset between the two exposures
+    gx, gy = val[:, 1] * np.float32(K[0, 0]) / z, val[:, 2] * np.float32(K[1, 1]) / z
+    g3 = np.stack([gx, gy, -(gx * qq[:, 0] + gy * qq[:, 1]) / z], axis=1)  # dI / dq
+    J = np.concatenate([_cross(qq, g3), g3], axis=1)
+    s = 3.0 * config.intensity_sigma
+    wts = np.where(np.abs(r) <= s, 1.0, s / np.maximum(np.abs(r), 1e-12)).astype(np.float32)
+    Jw = J * wts[:, None]
+    scale = 1.0 / (config.intensity_sigma ** 2 * config.correlation)
+    return (Jw.T @ J).astype(np.float64) * scale, (Jw.T @ r).astype(np.float64) * scale
+
+
 def align(ref: DenseFrame, cur: DenseFrame, guess_ref_cur: np.ndarray,
           config: DenseConfig = DenseConfig()) -> DenseResult:
     """T_ref_cur by point-to-plane ICP (left perturbation, reference points and normals fixed), pulled weakly
@@ -191,6 +252,13 @@ def align(ref: DenseFrame, cur: DenseFrame, guess_ref_cur: np.ndarray,
         Pn = cur.normals[level][::stride, ::stride].reshape(-1, 3)
         keep = np.isfinite(P[:, 2]) & np.isfinite(Pn[:, 0])
         P, Pn = P[keep], Pn[keep]
+        photometric = (ref.intensity is not None and cur.intensity is not None
+                       and config.levels[level] in config.photometric_levels)
+        if photometric:
+            C = cur.intensity[level][::stride, ::stride].reshape(-1, 3)[keep]
+            Ic = C[:, 0]
+            textured = np.hypot(C[:, 1], C[:, 2]) >= config.min_gradient
+            Ir = ref.intensity[level]
         if len(P) < 100:
             return DenseResult(T, np.eye(6) * 1e-9, 0.0, np.inf, False)
         for _ in range(config.iterations[level]):
@@ -208,17 +276,22 @@ def align(ref: DenseFrame, cur: DenseFrame, guess_ref_cur: np.ndarray,
             nr = Nr[v[sel] * w + u[sel]]
             # the same surface faces the same way: a corner's or an edge's mixed normal finds no partner
             same = np.einsum("ij,ij->i", Pn[sel] @ R.T, nr) > config.min_normal_cos
-            qi, nr, diff = q[sel[same]], nr[same], diff[same]
+            pair = sel[same]
+            qi, nr, diff = q[pair], nr[same], diff[same]
             if len(qi) < 50:
                 return DenseResult(T, np.eye(6) * 1e-9, 0.0, np.inf, False)
             r = np.einsum("ij,ij->i", nr, diff)
-            J = np.concatenate([np.cross(qi, nr), nr], axis=1)  # d r / d (rotation, translation), left
+            J = np.concatenate([_cross(qi, nr), nr], axis=1)  # d r / d (rotation, translation), left
             s = 3.0 * config.point_sigma_m  # Huber on the point residual
             wts = np.where(np.abs(r) <= s, 1.0, s / np.maximum(np.abs(r), 1e-12)).astype(np.float32)
             Jw = J * wts[:, None]
             scale = 1.0 / (config.point_sigma_m ** 2 * config.correlation)
             H = (Jw.T @ J).astype(np.float64) * scale
             g = (Jw.T @ r).astype(np.float64) * scale
+            if photometric:
+                tex = textured[pair]
+                Hp, gp = _photometric_rows(qi[tex], Ic[pair[tex]], Ir, Kr, config)
+                H, g = H + Hp, g + gp
             # the prior on the whole pose, as a residual of the current estimate against the guess
             e_prior = _log_small(T @ geometry.invert(guess_ref_cur))
             delta = np.linalg.solve(H + prior_info, -(g + prior_info @ e_prior))

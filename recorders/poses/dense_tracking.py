@@ -78,10 +78,12 @@ class DenseTracker:
         self._loop_config = config.loop_alignment()
         self._targets: set[tuple[int, int, int]] = set()  # bins that hold a loop target (_retire)
 
-    def track(self, index: int, depth_m: np.ndarray, K: np.ndarray, motion: np.ndarray | None = None) -> bool:
+    def track(self, index: int, depth_m: np.ndarray, K: np.ndarray, motion: np.ndarray | None = None,
+              gray: np.ndarray | None = None) -> bool:
         """motion: the camera's motion from the previous frame (wheel odometry through the mount); without it
-        the last motion is assumed again. Returns whether the frame was aligned."""
-        frame = prepare(depth_m, K, self.c.alignment)
+        the last motion is assumed again. gray: the frame's intensity (uint8, registered to the depth), which
+        adds the photometric term. Returns whether the frame was aligned."""
+        frame = prepare(depth_m, K, self.c.alignment, gray)
         if not self.keyframes:
             self._new_keyframe(index, frame, self.T0)
             return True

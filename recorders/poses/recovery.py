@@ -131,7 +131,7 @@ def run_orb(reader: SessionReader, config: PoseRecoveryConfig,
         tracker.track(f.index, gray, f.depth_m, f.K)
         if dense is not None:
             t1 = time.perf_counter()
-            dense.track(f.index, f.depth_m, f.K, step)
+            dense.track(f.index, f.depth_m, f.K, step, gray)
             dense_s += time.perf_counter() - t1
         spent += time.perf_counter() - t0
         last_odom = f.T_odom_base
