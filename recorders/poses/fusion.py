@@ -41,8 +41,11 @@ CHAIN_SIGMA_T_M = 0.01  # keyframe to keyframe
 CHAIN_SIGMA_R_RAD = math.radians(0.5)
 LOOP_SIGMA_T_M = 0.10
 LOOP_SIGMA_R_RAD = math.radians(3.0)
-FLOOR_SIGMA_HEIGHT_M = 0.02  # body jitter on the Jackal is a few mm; the sigma also covers the mount's error
-FLOOR_SIGMA_TILT_RAD = math.radians(1.5)
+# The floor, per frame: loose, since every frame has one and the body rocks (0.7 deg in the simulator). With the
+# dense front end measuring the tilt, 2 cm / 1.5 deg held it back: held-out survey 0.0044 -> 0.0038 m at
+# 5 cm / 5 deg (docs/poses.md), and ORB with the wheels alone improved too.
+FLOOR_SIGMA_HEIGHT_M = 0.05
+FLOOR_SIGMA_TILT_RAD = math.radians(5.0)
 FREE = 1e3  # sigma of an unconstrained component
 # A visual measurement the wheels contradict is a wrong match (a look-alike place, repeated tiles): it is left
 # out. Tolerances grow with the path the wheels drove between the two frames (their drift) and are planar:
