@@ -1,6 +1,6 @@
 """Tracking speed at 640x480 on one core (a measurement, not a test): frames per second of ORB odometry
-(feature extraction + matching + PnP + keyframing), of dense depth alignment (dense_tracking.py: point-to-plane
-ICP to the keyframe, loop alignments), and of both as `rnrnav poses` runs them on a robot's session;
+(feature extraction + matching + PnP + keyframing), of dense RGB-D alignment (dense_tracking.py: point-to-plane
+ICP with an intensity term to the keyframe, loop alignments), and of both as `rnrnav poses` runs them on a robot's session;
 decoding excluded. Goal: >= 15 frames/s for tracking.
 
     .venv/bin/python benchmarks/bench_poses.py [--session S.mcap] [--frames 150]

@@ -1,5 +1,6 @@
-"""Dense RGB-D alignment (point-to-plane ICP) and the dense tracker: the motion recovered from depth alone,
-what the geometry cannot fix left to the prior and said so in the information, revisits closed as loops."""
+"""Dense RGB-D alignment (point-to-plane ICP, an intensity term) and the dense tracker: the motion recovered
+from depth, what the geometry cannot fix left to the prior (or fixed by texture) and said so in the
+information, revisits closed as loops."""
 
 from __future__ import annotations
 
@@ -118,6 +119,25 @@ def test_texture_fixes_the_motion_along_the_corridor_that_its_walls_leave_free()
     assert result.ok and t_err < 0.01 and r_err < 0.3, (t_err, r_err)  # depth alone: 0.12 m off
     e, vecs = np.linalg.eigh(result.information[3:, 3:])
     assert e[0] > 0.02 * e[-1]  # no direction left to the prior any more (depth alone: 7e-5)
+
+
+def test_a_plain_grey_view_falls_back_to_depth_and_an_exposure_change_is_not_motion():
+    A, B = pose(0.0, -0.5, 30.0), pose(0.06, -0.42, 34.0)
+    dA, dB = render_depth(A, ROOM), render_depth(B, ROOM)
+    truth = geometry.invert(A) @ B
+    depth_only = align(prepare(dA, K), prepare(dB, K), np.eye(4))
+    plain = np.full(dA.shape, 128, np.uint8)  # no texture anywhere: no intensity rows, the depth's answer
+    grey = align(prepare(dA, K, gray=plain), prepare(dB, K, gray=plain), np.eye(4))
+    assert grey.ok and np.allclose(grey.T_ref_cur, depth_only.T_ref_cur, atol=1e-6)
+    # the corridor painted, the current frame 25 grey levels brighter (the auto-exposure): the axis still fixed
+    C0, C1 = pose(0.0, 0.0, 0.0), pose(0.05, 0.30, 20.0)
+    brighter = np.clip(render_gray(C1, CORRIDOR, box=False).astype(int) + 25, 0, 255).astype(np.uint8)
+    ref = prepare(render_depth(C0, CORRIDOR, box=False), K, gray=render_gray(C0, CORRIDOR, box=False))
+    cur = prepare(render_depth(C1, CORRIDOR, box=False), K, gray=brighter)
+    guess = geometry.invert(C0) @ C1
+    guess[:3, 3] += [-0.03, 0.0, -0.12]
+    t_err, _ = errors(align(ref, cur, guess).T_ref_cur, geometry.invert(C0) @ C1)
+    assert t_err < 0.01, t_err
 
 
 def test_no_depth_is_no_alignment():

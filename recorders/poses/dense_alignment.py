@@ -57,7 +57,8 @@ class DenseFrame:
     vertices: list[np.ndarray]  # (h, w, 3) camera frame, nan where invalid
     normals: list[np.ndarray]  # (h, w, 3) unit, nan where invalid
     K: list[np.ndarray]
-    intensity: list[np.ndarray] | None = None  # (h, w, 3): grey value [0, 1] and its x, y gradients per pixel
+    # per level (None where the level has no photometric term) (h, w, 3): grey value [0, 1], its x, y gradients
+    intensity: list[np.ndarray | None] | None = None
 
 
 @dataclass
@@ -165,17 +166,24 @@ def prepare(depth_m: np.ndarray, K: np.ndarray, config: DenseConfig | None = Non
         verts.append(V)
         norms.append(n)
         Ks.append(scale_intrinsics(K, 1.0 / f))
-    intensity = None if gray is None else [_intensity_level(gray, f) for f in config.levels]
+    intensity = None if gray is None else [_intensity_level(gray, f) if f in config.photometric_levels else None
+                                           for f in config.levels]
     return DenseFrame(verts, norms, Ks, intensity)
 
 
 def _bilinear(img: np.ndarray, u: np.ndarray, v: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """img (h, w, 3) at sub-pixel (u, v) (OpenCV's remap, in C); also whether all four neighbours lie inside."""
+    """img (h, w, 3) at sub-pixel (u, v) (OpenCV's remap, in C); also whether all four neighbours lie inside.
+    The coordinates go in as rows of 1,024 (remap takes fewer than 32,767 rows)."""
     h, w = img.shape[:2]
+    n = len(u)
     ok = (u >= 0) & (v >= 0) & (u < w - 1) & (v < h - 1)
-    val = cv2.remap(img, u.astype(np.float32).reshape(-1, 1), v.astype(np.float32).reshape(-1, 1), cv2.INTER_LINEAR,
+    rows = -(-n // 1024)
+    mu = np.zeros(rows * 1024, np.float32)
+    mv = np.zeros(rows * 1024, np.float32)
+    mu[:n], mv[:n] = u, v
+    val = cv2.remap(img, mu.reshape(rows, 1024), mv.reshape(rows, 1024), cv2.INTER_LINEAR,
                     borderMode=cv2.BORDER_REPLICATE)
-    return val.reshape(-1, 3), ok
+    return val.reshape(-1, 3)[:n], ok
 
 
 def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
@@ -214,7 +222,10 @@ def _log_small(T: np.ndarray) -> np.ndarray:
 def _photometric_rows(q: np.ndarray, I_cur: np.ndarray, I_ref: np.ndarray, K: np.ndarray,
                       config: DenseConfig) -> tuple[np.ndarray, np.ndarray]:
     """Normal equations of the intensity residuals I_ref(pi(q)) - I_cur - offset for points q already
-    associated geometrically (the same surface, so no occlusion), left perturbation like the geometric rows."""
+    associated geometrically (the same surface, so no occlusion), left perturbation like the geometric rows.
+    Too few textured points (a plain wall, a dark frame): no rows."""
+    if len(q) < 50:
+        return np.zeros((6, 6)), np.zeros(6)
     z = q[:, 2]
     u = q[:, 0] / z * K[0, 0] + K[0, 2]
     v = q[:, 1] / z * K[1, 1] + K[1, 2]
@@ -255,7 +266,7 @@ def align(ref: DenseFrame, cur: DenseFrame, guess_ref_cur: np.ndarray,
         keep = np.isfinite(P[:, 2]) & np.isfinite(Pn[:, 0])
         P, Pn = P[keep], Pn[keep]
         photometric = (ref.intensity is not None and cur.intensity is not None
-                       and config.levels[level] in config.photometric_levels)
+                       and ref.intensity[level] is not None and cur.intensity[level] is not None)
         if photometric:
             C = cur.intensity[level][::stride, ::stride].reshape(-1, 3)[keep]
             Ic = C[:, 0]

@@ -1,4 +1,5 @@
-"""Dense RGB-D tracking: every frame aligned to a keyframe by its depth alone, and revisited places closed.
+"""Dense RGB-D tracking: every frame aligned to a keyframe by its depth and intensity, and revisited places
+closed.
 
 The second front end beside ORB (orb_odometry.py): it needs no corners, so it keeps measuring the motion on a
 plain wall or an untextured floor, and its measurements go to the factor graph (fusion.py) with their

@@ -4,7 +4,7 @@ Nodes: every RGB-D frame's camera pose. Factors:
 - odometry between consecutive frames: the base's motion from /odom moved to the camera through the mount,
   variances growing with the motion (ODOM_VAR_*); frames where vision fails keep a pose from the wheels;
 - vision: the ORB tracker's keyframe chain, every tracked frame to its keyframe, and its loop closures
-  (Huber on the chain, Cauchy on loops, so one wrong match cannot drag the graph); dense depth alignment's
+  (Huber on the chain, Cauchy on loops, so one wrong match cannot drag the graph); dense RGB-D alignment's
   keyframe edges and loops (dense_tracking.py) with their own information matrices (Huber);
 - the floor: a robot's base keeps its height and its roll and pitch while it drives; a prior on those three
   per frame (yaw and position free), carried to the camera through the mount, re-centred once;
@@ -66,7 +66,7 @@ class VisualConstraints:
     members: list[tuple[int, int, np.ndarray]] = field(default_factory=list)  # keyframe -> tracked frame
     loops: list[tuple[int, int, np.ndarray]] = field(default_factory=list)
     tracked: set[int] = field(default_factory=set)
-    # dense depth alignment (dense_alignment.py): reference frame -> frame, with its (6, 6) information
+    # dense RGB-D alignment (dense_alignment.py): reference frame -> frame, with its (6, 6) information
     dense: list[tuple[int, int, np.ndarray, np.ndarray]] = field(default_factory=list)
     dense_loops: list[tuple[int, int, np.ndarray, np.ndarray]] = field(default_factory=list)
     dense_tracked: set[int] = field(default_factory=set)  # frames dense alignment measured where ORB failed

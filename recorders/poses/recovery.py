@@ -46,7 +46,7 @@ class PoseRecoveryConfig:
     tum_out: Path | None = None  # default: OUT with .tum
     use_odometry: bool = True
     fuse: bool = True  # wheel odometry and vision in one factor graph (every frame posed) when odometry is used
-    dense: bool = True  # dense depth alignment beside ORB, into that graph (needs the fusion)
+    dense: bool = True  # dense RGB-D alignment beside ORB, into that graph (needs the fusion)
     orb: OrbConfig = field(default_factory=OrbConfig)
     overwrite: bool = False
     rrd: Path | None = None  # log the recovered trajectory, its keyframes and the ground truth
@@ -71,7 +71,7 @@ class PoseRecoveryResult:
     prior_check: PriorCheck | None = None
     warnings: list[str] = field(default_factory=list)
     posed: int | None = None  # frames with a pose (tracked + odometry only); None: = tracked
-    tracked_dense: int = 0  # of `tracked`, frames only dense depth alignment measured (ORB failed)
+    tracked_dense: int = 0  # of `tracked`, frames only dense RGB-D alignment measured (ORB failed)
 
     def to_dict(self) -> dict[str, Any]:
         return {"out": str(self.out), "tum": str(self.tum), "method": self.method, "frames": self.frames,
@@ -229,7 +229,7 @@ def recover_poses(config: PoseRecoveryConfig) -> PoseRecoveryResult:
              "posed": str(len(poses)), "frames": str(n),
              "odometry_only": str(len(poses) - tracked), "lost": str(len(track.lost)),
              "loops": str(len(track.loops)), "odometry_prior": prior,
-             # one letter per posed frame in time order: t tracked by ORB (and the wheels), d by dense depth
+             # one letter per posed frame in time order: t tracked by ORB (and the wheels), d by dense RGB-D
              # alignment where ORB failed, o the wheels alone
              "quality": "".join(QUALITY_LETTERS.get(quality.get(i, ""), "o") for i in sorted(poses))}
     copy_with_poses(config.session, out, samples, {f"rnrnav.poses.{config.method}": stats}, config.overwrite)

@@ -59,7 +59,7 @@ class InspectReport:
             q = v.get("quality")
             lines.append(f"pose source {name}: {v['count']} poses, covers {v['color_frames_covered']} colour frames"
                          + (f" ({q['tracked']} tracked by vision"
-                            + (f", {q['tracked_dense']} of them by dense depth alignment alone" if q.get("tracked_dense") else "")
+                            + (f", {q['tracked_dense']} of them by dense RGB-D alignment alone" if q.get("tracked_dense") else "")
                             + f", {q['odometry_only']} by the wheels alone)" if q else ""))
         rec = d.get("recording")
         if rec:

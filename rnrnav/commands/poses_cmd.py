@@ -25,7 +25,7 @@ def register(sub: argparse._SubParsersAction) -> None:
                    "nor in the factor graph)")
     p.add_argument("--no-fusion", action="store_true", help="odometry as the motion prior only: no factor graph, "
                    "frames vision cannot track get no pose")
-    p.add_argument("--no-dense", action="store_true", help="ORB alone as the visual front end: no dense depth "
+    p.add_argument("--no-dense", action="store_true", help="ORB alone as the visual front end: no dense RGB-D "
                    "alignment beside it (faster; plain walls and floors then rest on the wheels)")
     add_rerun_arguments(p, "log the recovered trajectory (aligned to the ground truth), keyframes and ground truth "
                         "to this .rrd")
