@@ -160,8 +160,8 @@ def test_poses_refuses_odometry_it_cannot_use_in_one_line(sample_session, tmp_pa
 
 def test_a_simulated_robot_survey_is_posed_everywhere_by_orb_dense_alignment_and_the_wheels(cli, tmp_path):
     """End to end on a recorded robot session: every frame posed, dense alignment running beside ORB, the
-    per-frame quality in the session and in `rnrnav inspect`, and a trajectory at least as close to the truth
-    as the wheels'. (Frames only dense alignment measures: the synthetic test above.)"""
+    per-frame quality in the session and in `rnrnav inspect`, and a trajectory whose error is under 0.3 of the
+    wheels'. (Frames only dense alignment measures: the synthetic test above.)"""
     import json
 
     from recorders.session.reader import FrameConfig, SessionReader
@@ -196,4 +196,5 @@ def test_a_simulated_robot_survey_is_posed_everywhere_by_orb_dense_alignment_and
         write_tum_trajectory(tmp_path / f"{name}.tum", Trajectory.from_lists(stamps, [poses[s] for s in stamps]), name)
     fused_ate, n = ate_rmse(tmp_path / "truth.tum", out.with_suffix(".tum"))
     wheels_ate, _ = ate_rmse(tmp_path / "truth.tum", tmp_path / "wheels.tum")
-    assert n == 241 and fused_ate < 0.5 * wheels_ate, (fused_ate, wheels_ate)  # measured 3.3 mm against 17 mm (5.8 mm by depth alone)
+    # measured 3.3 mm against 17 mm; by depth alone 5.8 mm, which this bound would refuse
+    assert n == 241 and fused_ate < 0.3 * wheels_ate, (fused_ate, wheels_ate)

@@ -3,8 +3,8 @@
 The ORB tracker needs corners; a plain wall, a floor of identical tiles or a dim corridor has too few, but its
 depth still has shape and its surfaces still have shading and texture. This front end aligns a frame's depth to
 a reference frame's (KinectFusion's projective point-to-plane ICP, Newcombe et al. 2011) and, at the fine level,
-its grey values to the reference image's (the photometric error of dense RGB-D odometry), needing no features. Its Gauss-Newton information matrix says which
-directions the geometry fixes: a corridor's parallel walls leave motion along the corridor free, and the motion
+its grey values to the reference image's (the photometric error of dense RGB-D odometry), needing no features.
+Its Gauss-Newton information matrix says which directions the geometry fixes: a corridor's parallel walls leave motion along the corridor free, and the motion
 prior (the wheels) fills exactly those directions, both here (a weak prior term) and in the factor graph
 (the information handed on without the prior).
 
@@ -46,7 +46,8 @@ class DenseConfig:
     # against the reference image's at its projection, so texture on a floor or a wall fixes the motion its
     # flat geometry leaves free; brightness offset between the frames removed (auto-exposure)
     intensity_sigma: float = 0.03  # of [0, 1] grey values
-    photometric_levels: tuple[int, ...] = (4,)  # the levels (factors) that use it: the finest alone was as good as both and faster (docs/poses.md)
+    # the levels (factors) that use it: the finest alone was as good as both and faster (docs/poses.md)
+    photometric_levels: tuple[int, ...] = (4,)
     min_gradient: float = 0.01  # points whose grey value changes less per pixel add (almost) nothing: skipped
 
 
@@ -192,10 +193,6 @@ def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
                      a[:, 0] * b[:, 1] - a[:, 1] * b[:, 0]], axis=1)
 
 
-def _skew(v: np.ndarray) -> np.ndarray:
-    return np.array([[0, -v[2], v[1]], [v[2], 0, -v[0]], [-v[1], v[0], 0]])
-
-
 def _exp(xi: np.ndarray) -> np.ndarray:
     """SE(3) exponential of (rotation, translation), first-order translation (small steps)."""
     T = np.eye(4)
@@ -204,19 +201,19 @@ def _exp(xi: np.ndarray) -> np.ndarray:
     return T
 
 
-def _adjoint(T: np.ndarray) -> np.ndarray:
-    """Ad_T on (rotation, translation): T Exp(xi) T^-1 = Exp(Ad_T xi)."""
-    R, t = T[:3, :3], T[:3, 3]
-    A = np.zeros((6, 6))
-    A[:3, :3] = R
-    A[3:, 3:] = R
-    A[3:, :3] = _skew(t) @ R
-    return A
-
-
 def _log_small(T: np.ndarray) -> np.ndarray:
     r, _ = cv2.Rodrigues(T[:3, :3])
     return np.concatenate([r[:, 0], T[:3, 3]])
+
+
+def _huber_normal_equations(J: np.ndarray, r: np.ndarray, sigma: float, correlation: float
+                            ) -> tuple[np.ndarray, np.ndarray]:
+    """(H, g) = (J^T W J, J^T W r) / (sigma^2 correlation), W the Huber weights at 3 sigma."""
+    s = 3.0 * sigma
+    wts = np.where(np.abs(r) <= s, 1.0, s / np.maximum(np.abs(r), 1e-12)).astype(np.float32)
+    Jw = J * wts[:, None]
+    scale = 1.0 / (sigma ** 2 * correlation)
+    return (Jw.T @ J).astype(np.float64) * scale, (Jw.T @ r).astype(np.float64) * scale
 
 
 def _photometric_rows(q: np.ndarray, I_cur: np.ndarray, I_ref: np.ndarray, K: np.ndarray,
@@ -238,11 +235,7 @@ def _photometric_rows(q: np.ndarray, I_cur: np.ndarray, I_ref: np.ndarray, K: np
     gx, gy = val[:, 1] * np.float32(K[0, 0]) / z, val[:, 2] * np.float32(K[1, 1]) / z
     g3 = np.stack([gx, gy, -(gx * qq[:, 0] + gy * qq[:, 1]) / z], axis=1)  # dI / dq
     J = np.concatenate([_cross(qq, g3), g3], axis=1)
-    s = 3.0 * config.intensity_sigma
-    wts = np.where(np.abs(r) <= s, 1.0, s / np.maximum(np.abs(r), 1e-12)).astype(np.float32)
-    Jw = J * wts[:, None]
-    scale = 1.0 / (config.intensity_sigma ** 2 * config.correlation)
-    return (Jw.T @ J).astype(np.float64) * scale, (Jw.T @ r).astype(np.float64) * scale
+    return _huber_normal_equations(J, r, config.intensity_sigma, config.correlation)
 
 
 def align(ref: DenseFrame, cur: DenseFrame, guess_ref_cur: np.ndarray,
@@ -250,6 +243,7 @@ def align(ref: DenseFrame, cur: DenseFrame, guess_ref_cur: np.ndarray,
     """T_ref_cur by point-to-plane ICP (left perturbation, reference points and normals fixed), pulled weakly
     towards `guess_ref_cur` (the motion prior) so that directions the geometry leaves free stay there."""
     T = np.array(guess_ref_cur, dtype=np.float64, copy=True)
+    guess_inv = geometry.invert(guess_ref_cur)
     prior_info = np.diag([1 / config.prior_sigma_r_rad ** 2] * 3 + [1 / config.prior_sigma_t_m ** 2] * 3)
     H = np.zeros((6, 6))
     share, rms = 0.0, np.inf
@@ -295,18 +289,13 @@ def align(ref: DenseFrame, cur: DenseFrame, guess_ref_cur: np.ndarray,
                 return DenseResult(T, np.eye(6) * 1e-9, 0.0, np.inf, False)
             r = np.einsum("ij,ij->i", nr, diff)
             J = np.concatenate([_cross(qi, nr), nr], axis=1)  # d r / d (rotation, translation), left
-            s = 3.0 * config.point_sigma_m  # Huber on the point residual
-            wts = np.where(np.abs(r) <= s, 1.0, s / np.maximum(np.abs(r), 1e-12)).astype(np.float32)
-            Jw = J * wts[:, None]
-            scale = 1.0 / (config.point_sigma_m ** 2 * config.correlation)
-            H = (Jw.T @ J).astype(np.float64) * scale
-            g = (Jw.T @ r).astype(np.float64) * scale
+            H, g = _huber_normal_equations(J, r, config.point_sigma_m, config.correlation)
             if photometric:
                 tex = textured[pair]
                 Hp, gp = _photometric_rows(qi[tex], Ic[pair[tex]], Ir, Kr, config)
                 H, g = H + Hp, g + gp
             # the prior on the whole pose, as a residual of the current estimate against the guess
-            e_prior = _log_small(T @ geometry.invert(guess_ref_cur))
+            e_prior = _log_small(T @ guess_inv)
             delta = np.linalg.solve(H + prior_info, -(g + prior_info @ e_prior))
             T = _exp(delta) @ T
             share = len(qi) / len(P)
@@ -315,7 +304,9 @@ def align(ref: DenseFrame, cur: DenseFrame, guess_ref_cur: np.ndarray,
                 break
     ok = share >= config.min_inlier_share and rms <= config.max_rms_m and np.isfinite(rms)
     # GTSAM's Between error is a right perturbation of T_ref_cur: xi_left = Ad_T xi_right
-    A = _adjoint(T)
+    import gtsam
+
+    A = gtsam.Pose3(T).AdjointMap()
     info = A.T @ H @ A
     return DenseResult(T, 0.5 * (info + info.T), share, rms, bool(ok))
 

@@ -119,8 +119,6 @@ def odometry_noise(Z: np.ndarray, T_base_camera: np.ndarray):
     odometry model in the base frame: variances growing linearly with the distance driven and the angle
     turned (so they add up over frames whatever the frame rate), heading and along-track from the wheels,
     roll, pitch and height loose (the wheels do not see the body rock; the floor prior holds them)."""
-    import gtsam
-
     B = T_base_camera @ Z @ geometry.invert(T_base_camera)  # the base's motion
     ds = float(np.hypot(B[0, 3], B[1, 3]))
     dth = abs(math.atan2(B[1, 0], B[0, 0]))
@@ -128,8 +126,16 @@ def odometry_noise(Z: np.ndarray, T_base_camera: np.ndarray):
     var_along = ODOM_VAR_T_0 + ODOM_VAR_T_PER_M * ds + ODOM_VAR_T_PER_RAD * dth
     var_side = ODOM_VAR_T_0 + ODOM_VAR_T_PER_RAD * dth
     sigma_base = np.sqrt([ODOM_VAR_TILT, ODOM_VAR_TILT, var_yaw, var_along, var_side, ODOM_VAR_HEIGHT])
+    return _base_noise_on_camera(sigma_base, T_base_camera)
+
+
+def _base_noise_on_camera(sigma_base: np.ndarray, T_base_camera: np.ndarray):
+    """Sigmas in the base's tangent carried into the camera's through the mount: a camera perturbed by xi_c is
+    its base perturbed by xi_b = Ad_M xi_c, so Sigma_c = Ad_M^-1 Sigma_b Ad_M^-T."""
+    import gtsam
+
     A = _pose3(geometry.invert(T_base_camera)).AdjointMap()
-    return gtsam.noiseModel.Gaussian.Covariance(A @ np.diag(sigma_base ** 2) @ A.T)
+    return gtsam.noiseModel.Gaussian.Covariance(A @ np.diag(np.asarray(sigma_base) ** 2) @ A.T)
 
 
 def floor_prior(T_current: np.ndarray, T_mount_world: np.ndarray) -> np.ndarray:
@@ -151,13 +157,9 @@ def floor_prior(T_current: np.ndarray, T_mount_world: np.ndarray) -> np.ndarray:
 
 def floor_noise_model(T_base_camera: np.ndarray):
     """The floor's sigmas are the base's (roll, pitch, height; yaw and position free), carried into the camera's
-    tangent through the mount: a camera perturbed by xi_c is its base perturbed by xi_b = Ad_M xi_c, so
-    Sigma_c = Ad_M^-1 Sigma_b Ad_M^-T (a pitched camera's forward motion is not a change of height)."""
-    import gtsam
-
+    tangent through the mount (a pitched camera's forward motion is not a change of height)."""
     sigma_base = np.array([FLOOR_SIGMA_TILT_RAD, FLOOR_SIGMA_TILT_RAD, FREE, FREE, FREE, FLOOR_SIGMA_HEIGHT_M])
-    A = _pose3(geometry.invert(T_base_camera)).AdjointMap()
-    return gtsam.noiseModel.Gaussian.Covariance(A @ np.diag(sigma_base ** 2) @ A.T)
+    return _base_noise_on_camera(sigma_base, T_base_camera)
 
 
 def fuse(odometry_camera: dict[int, np.ndarray], vision: VisualConstraints, T_mount_world: np.ndarray,
@@ -174,8 +176,8 @@ def fuse(odometry_camera: dict[int, np.ndarray], vision: VisualConstraints, T_mo
         initial.insert(X(f), _pose3(odometry_camera[f]))
     graph.add(gtsam.PriorFactorPose3(X(frames[0]), _pose3(odometry_camera[frames[0]]),
                                      gtsam.noiseModel.Isotropic.Sigma(6, 1e-6)))
-    for a, b in zip(frames[:-1], frames[1:]):
-        Z = geometry.invert(odometry_camera[a]) @ odometry_camera[b]
+    steps = [geometry.invert(odometry_camera[a]) @ odometry_camera[b] for a, b in zip(frames[:-1], frames[1:])]
+    for a, b, Z in zip(frames[:-1], frames[1:], steps):
         graph.add(gtsam.BetweenFactorPose3(X(a), X(b), _pose3(Z), odometry_noise(Z, T_mount_world)))
     huber = gtsam.noiseModel.mEstimator.Huber.Create(1.345)
     cauchy = gtsam.noiseModel.mEstimator.Cauchy.Create(1.0)
@@ -185,9 +187,7 @@ def fuse(odometry_camera: dict[int, np.ndarray], vision: VisualConstraints, T_mo
     known = set(frames)
     pos = np.array([odometry_camera[f][:3, 3] for f in frames])
     along = dict(zip(frames, np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(pos, axis=0), axis=1))])))
-    turns = [abs(_yaw_of((geometry.invert(odometry_camera[a]) @ odometry_camera[b])[:3, :3]))
-             for a, b in zip(frames[:-1], frames[1:])]
-    turned = dict(zip(frames, np.concatenate([[0.0], np.cumsum(turns)])))
+    turned = dict(zip(frames, np.concatenate([[0.0], np.cumsum([abs(_yaw_of(Z[:3, :3])) for Z in steps])])))
     rejected = 0
     for edges, noise in ((vision.chain, chain), (vision.members, vis), (vision.loops, loop)):
         for a, b, Z in edges:
