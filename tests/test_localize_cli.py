@@ -168,6 +168,50 @@ def test_train_localizer_resumes_and_refuses_evaluation_sessions(jackal, cli, tm
     assert np.isfinite(json.loads(o)["final"]["loss"])
 
 
+def test_train_localizer_on_a_survey_and_another_drive_of_the_same_world(jackal, cli, tmp_path):
+    """KEYS+QUERIES: the key map from a survey, the queries from another drive (the robot's case); the
+    queries are the other drive's frames; a pair across worlds, or with an evaluation session in either
+    half, is refused."""
+    from workbench.localization.training import prepare_scene
+    from workbench.rnrmap.checkpoint import load_checkpoint
+
+    survey = tmp_path / "survey.mcap"
+    record_simulation(SimConfig("apartment:2", "survey", 6.0, 0, 160, 120), survey)
+    pair = f"{survey}+{jackal['session']}"
+    encoder, _ = load_checkpoint(Path("workbench/checkpoints/rnrmappp"))
+    scene = prepare_scene(encoder, Path(pair), 3, 1000, np.random.default_rng(0))
+    alone = prepare_scene(encoder, survey, 3, 1000, np.random.default_rng(0))
+    assert scene.name == "survey+drive" and torch_equal(scene.N, alone.N)  # the survey's own key map
+    # the queries are the drive's frames, and most of them are places the survey's frames were not
+    from workbench.rnrmap.dataset import load_scene
+
+    drive = load_scene(jackal["session"], every=3)
+    drive_cells = scene.frame.cell_coords(drive.T[:, :2, 3]).numpy()
+    survey_cells = alone.truth_cells.numpy()
+    for c in scene.truth_cells.numpy():
+        assert np.abs(drive_cells - c).max(1).min() < 1e-4
+    apart = [np.abs(survey_cells - c).max(1).min() > 0.5 for c in scene.truth_cells.numpy()]
+    assert np.mean(apart) > 0.5
+    code, o, err = cli("train", "localizer", "--encoder", "workbench/checkpoints/rnrmappp", "--sessions", pair,
+                       jackal["session"], "--out", tmp_path / "p", "--batch", "1", "--angles", "8", "--steps", "1",
+                       "--json")
+    assert code == 0, err
+    other = tmp_path / "other.mcap"
+    record_simulation(SimConfig("apartment:3", "random", 1.0, 0, 160, 120), other)
+    err = _one_line_error(cli, "train", "localizer", "--encoder", "workbench/checkpoints/rnrmappp", "--sessions",
+                          f"{survey}+{other}", "--out", tmp_path / "q", "--steps", "1")
+    assert "share a world frame" in err
+    lab = tmp_path / "lab.mcap"
+    record_simulation(SimConfig("lab", "random", 1.0, 0, 160, 120), lab)
+    err = _one_line_error(cli, "train", "localizer", "--encoder", "workbench/checkpoints/rnrmappp", "--sessions",
+                          f"{survey}+{lab}", "--out", tmp_path / "r", "--steps", "1")
+    assert "evaluation session" in err
+
+
+def torch_equal(a, b) -> bool:
+    return bool((a == b).all())
+
+
 def test_a_map_from_recovered_poses_scores_replays_in_its_own_world(jackal, cli, tmp_path):
     """The map of recovered poses lives in their frame: the replay's ground truth is carried there by the fit
     build-map stored, so the true trajectory lies where the map has it (not where the simulator had it)."""

@@ -21,8 +21,8 @@ def test_shipped_checkpoint_loads_and_is_small(variant):
     assert model.config.weighted == (variant in ("weight", "rnrmap++"))
     assert model.config.positional_encoding == (variant in ("pe", "rnrmap++"))
     # trained on apartments and fr1_rpy only: the evaluation data never (whole names, as the guard matches them)
-    sessions = manifest["meta"]["sessions"]
-    assert sessions and all(s.startswith(("apt_", "hh_", "rpy")) for s in sessions), sessions
+    sessions = [half for s in manifest["meta"]["sessions"] for half in s.split("+")]  # pairs: survey+drive
+    assert sessions and all(s.startswith(("apt_", "hh_", "rpy", "survey_")) for s in sessions), sessions
     assert not any(EVALUATION_DATASETS.match(Path(s).stem) for s in sessions)
 
 
@@ -48,6 +48,6 @@ def test_shipped_localizer_reads_the_shipped_encoder_and_is_small(variant):
     net, manifest = load_localizer(d)
     _, encoder = load_checkpoint(shipped(variant), expect_variant=variant)
     assert manifest["encoder"] == {"variant": variant, "model_sha256": model_hash(encoder)}
-    sessions = manifest["meta"]["sessions"]
-    assert sessions and all(s.startswith(("apt_", "hh_", "rpy")) for s in sessions), sessions
+    sessions = [half for s in manifest["meta"]["sessions"] for half in s.split("+")]  # pairs: survey+drive
+    assert sessions and all(s.startswith(("apt_", "hh_", "rpy", "survey_")) for s in sessions), sessions
     assert not any(EVALUATION_DATASETS.match(Path(s).stem) for s in sessions)

@@ -43,7 +43,9 @@ def register(sub: argparse._SubParsersAction) -> None:
                            "tum_fr3_teddy. An existing run in --out resumes.",
                            formatter_class=argparse.ArgumentDefaultsHelpFormatter)
     loc.add_argument("--encoder", type=Path, required=True, help="RNR-Map checkpoint directory whose codes it reads")
-    loc.add_argument("--sessions", type=Path, nargs="+", required=True, help="training sessions")
+    loc.add_argument("--sessions", type=Path, nargs="+", required=True,
+                     help="training sessions; KEYS+QUERIES: the key map from one drive (a survey), the queries "
+                     "from another drive of the same world, as a robot meets its map again")
     loc.add_argument("--out", type=Path, required=True, help="checkpoint directory; an existing run there resumes")
     loc.add_argument("--steps", type=int, default=2000)
     loc.add_argument("--lr", type=float, default=1e-3)

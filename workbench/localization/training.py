@@ -2,8 +2,11 @@
 the encoder frozen (section III-B). Resumable like the autoencoder's training.
 
 Each session gives one key map (every 4th loaded frame, about 8 % of the session) and query maps of the
-other frames. An example crops a window of the key map around the query's true position (the crop's
-heatmap is what the loss normalises over), so a step costs the same on any map size.
+other frames. A pair KEYS+QUERIES takes the key map from one drive (a survey) and the queries from another
+drive through the same world: the robot's case, where a place is met again from other viewpoints than
+the survey's (queries from the key map's own session lie a frame or two from a key frame). An example
+crops a window of the key map around the query's true position (the crop's heatmap is what the loss
+normalises over), so a step costs the same on any map size.
 """
 
 from __future__ import annotations
@@ -31,12 +34,49 @@ from workbench.rnrmap.dataset import load_scene
 from workbench.rnrmap.leakage import refuse_evaluation_sessions
 from workbench.rnrmap.model import RNRMapModel
 from workbench.rnrmap.training import drop_rows_after
-from workbench.rnrmap.registration import MapFrame, normalized
+from workbench.rnrmap.registration import MapFrame, normalized, observed
 
 STATE_FILE = "train_state.pt"
 KEY_EVERY = 4  # of the loaded frames: these build the key map, the others are queries
 CROP = 48  # key window side in cells (12 m)
 MARGIN = 8  # the true position lies at least this far inside the crop
+SEEN_WITHIN_CELLS = 4  # a query trains only where the key map saw something within 1 m (as localize penalises)
+PAIR_SEPARATOR = "+"
+
+
+def split_pair(spec: Path | str) -> tuple[Path, Path | None]:
+    """'KEYS.mcap+QUERIES.mcap' -> (keys, queries); a plain session -> (it, None)."""
+    text = str(spec)
+    if PAIR_SEPARATOR in text and not Path(text).exists():
+        keys, queries = text.split(PAIR_SEPARATOR, 1)
+        return Path(keys), Path(queries)
+    return Path(text), None
+
+
+def session_paths(specs: "tuple[Path, ...] | list[Path]") -> list[Path]:
+    """Every session file the specs name (both halves of a pair)."""
+    return [p for spec in specs for p in split_pair(spec) if p is not None]
+
+
+def refuse_unpaired_worlds(specs: "tuple[Path, ...] | list[Path]") -> None:
+    """A pair's two drives must share a world frame: simulated drives of two different worlds do not."""
+    import re
+
+    from recorders.session.reader import SessionReader
+
+    for spec in specs:
+        keys, queries = split_pair(spec)
+        if queries is None:
+            continue
+        worlds = []
+        for path in (keys, queries):
+            with SessionReader(path) as reader:
+                info = reader.info
+            found = re.search(r"\bworld=(\S+)", info.source) if info.source_kind == "sim" else None
+            worlds.append(found.group(1) if found else None)
+        if None not in worlds and worlds[0] != worlds[1]:
+            raise UserInputError(queries, f"was driven in world {worlds[1]!r}, its key session {keys} in {worlds[0]!r}: "
+                                 "a pair must share a world frame")
 
 
 @dataclass(frozen=True)
@@ -74,7 +114,8 @@ class TrainingScene:
 
 
 @torch.no_grad()
-def prepare_scene(model: RNRMapModel, path: Path, every: int, max_queries: int, rng: np.random.Generator) -> TrainingScene:
+def prepare_scene(model: RNRMapModel, spec: Path, every: int, max_queries: int, rng: np.random.Generator) -> TrainingScene:
+    path, query_path = split_pair(spec)
     scene = load_scene(path, every=every)
     n = scene.rgb.shape[0]
     rgb = scene.rgb.float() / 255.0
@@ -86,20 +127,30 @@ def prepare_scene(model: RNRMapModel, path: Path, every: int, max_queries: int, 
     for k in keys:
         s, m = model.local_maps(rgb[k:k + 1], scene.depth[k:k + 1], scene.K[k:k + 1], scene.T[k:k + 1], frame)
         S, N = S + s[0], N + m[0]
-    others = np.setdiff1d(np.arange(n), keys)
-    picked = np.sort(rng.choice(others, min(max_queries, len(others)), replace=False))
+    if query_path is None:
+        queries, candidates = scene, np.setdiff1d(np.arange(n), keys)
+    else:
+        queries = load_scene(query_path, every=every)
+        candidates = np.arange(queries.rgb.shape[0])
+    q_rgb = queries.rgb.float() / 255.0
+    w = SEEN_WITHIN_CELLS
+    near_seen = F.max_pool2d(observed(N).float()[None, None], 2 * w + 1, stride=1, padding=w)[0, 0] > 0
+    picked = np.sort(rng.choice(candidates, min(max_queries, len(candidates)), replace=False))
     Mq, Nq, cells, yaws = [], [], [], []
     for k in picked:
-        T = scene.T[k].double().numpy()
-        m, w = query_map(model, rgb[k:k + 1], scene.depth[k:k + 1], scene.K[k:k + 1], T)
+        T = queries.T[k].double().numpy()
         x, y, yaw = planar_pose(T)
         c = frame.cell_coords(torch.tensor([x, y]))
         if not (MARGIN <= c[0] < frame.grid.size_u - MARGIN and MARGIN <= c[1] < frame.grid.size_v - MARGIN):
             continue
-        Mq.append(m), Nq.append(w), cells.append(c), yaws.append(yaw)
+        if not near_seen[int(c[0]), int(c[1])]:
+            continue
+        m, wq = query_map(model, q_rgb[k:k + 1], queries.depth[k:k + 1], queries.K[k:k + 1], T)
+        Mq.append(m), Nq.append(wq), cells.append(c), yaws.append(yaw)
     if not Mq:
-        raise UserInputError(path, "no query frame lies inside its own key map")
-    return TrainingScene(Path(path).stem, normalized(S, N), N, frame, torch.stack(Mq), torch.stack(Nq),
+        raise UserInputError(query_path or path, "no query frame lies inside its key map")
+    name = Path(path).stem if query_path is None else f"{Path(path).stem}+{Path(query_path).stem}"
+    return TrainingScene(name, normalized(S, N), N, frame, torch.stack(Mq), torch.stack(Nq),
                          torch.stack(cells).float(), torch.tensor(yaws, dtype=torch.float32))
 
 
@@ -147,7 +198,8 @@ def train_localizer(config: LocalizerTrainConfig) -> dict[str, Any]:
         torch.set_num_threads(config.threads)
     torch.manual_seed(config.seed)
     rng = np.random.default_rng(config.seed)
-    refuse_evaluation_sessions(config.sessions)
+    refuse_evaluation_sessions(session_paths(config.sessions))
+    refuse_unpaired_worlds(config.sessions)
     encoder, manifest = load_checkpoint(config.encoder)
     for p in encoder.parameters():
         p.requires_grad_(False)
@@ -204,7 +256,7 @@ def train_localizer(config: LocalizerTrainConfig) -> dict[str, Any]:
     log.close()
     tail = window[-50:] or logged_tail(out / "loss.csv", 50)  # a finished run resumed: what its log says
     final = {k: round(float(np.mean([w[k] for w in tail])), 4) for k in tail[0]}
-    save_localizer(net, out, enc, {"steps": config.steps, "sessions": [Path(s).name for s in config.sessions],
+    save_localizer(net, out, enc, {"steps": config.steps, "sessions": [scene.name for scene in scenes],
                                    "final": final, "crop_cells": config.crop, "every": config.every,
                                    "init": str(config.init) if config.init else None})
     return {"out": str(out), "steps": config.steps, "resumed_from": start, "final": final,
