@@ -172,6 +172,8 @@ def test_train_localizer_on_a_survey_and_another_drive_of_the_same_world(jackal,
     """KEYS+QUERIES: the key map from a survey, the queries from another drive (the robot's case); the
     queries are the other drive's frames; a pair across worlds, or with an evaluation session in either
     half, is refused."""
+    import torch
+
     from workbench.localization.training import prepare_scene
     from workbench.rnrmap.checkpoint import load_checkpoint
 
@@ -181,7 +183,7 @@ def test_train_localizer_on_a_survey_and_another_drive_of_the_same_world(jackal,
     encoder, _ = load_checkpoint(Path("workbench/checkpoints/rnrmappp"))
     scene = prepare_scene(encoder, Path(pair), 3, 1000, np.random.default_rng(0))
     alone = prepare_scene(encoder, survey, 3, 1000, np.random.default_rng(0))
-    assert scene.name == "survey+drive" and torch_equal(scene.N, alone.N)  # the survey's own key map
+    assert scene.name == "survey+drive" and torch.equal(scene.N, alone.N)  # the survey's own key map
     # the queries are the drive's frames, and most of them are places the survey's frames were not
     from workbench.rnrmap.dataset import load_scene
 
@@ -206,10 +208,6 @@ def test_train_localizer_on_a_survey_and_another_drive_of_the_same_world(jackal,
     err = _one_line_error(cli, "train", "localizer", "--encoder", "workbench/checkpoints/rnrmappp", "--sessions",
                           f"{survey}+{lab}", "--out", tmp_path / "r", "--steps", "1")
     assert "evaluation session" in err
-
-
-def torch_equal(a, b) -> bool:
-    return bool((a == b).all())
 
 
 def test_a_map_from_recovered_poses_scores_replays_in_its_own_world(jackal, cli, tmp_path):

@@ -31,7 +31,7 @@ from workbench.localization.pose2d import planar_pose
 from workbench.localization.query import headings, query_map, rotated_queries
 from workbench.rnrmap.checkpoint import load_checkpoint, model_hash
 from workbench.rnrmap.dataset import load_scene
-from workbench.rnrmap.leakage import refuse_evaluation_sessions
+from workbench.rnrmap.leakage import refuse_evaluation_sessions, simulated_world
 from workbench.rnrmap.model import RNRMapModel
 from workbench.rnrmap.training import drop_rows_after
 from workbench.rnrmap.registration import MapFrame, normalized, observed
@@ -60,8 +60,6 @@ def session_paths(specs: "tuple[Path, ...] | list[Path]") -> list[Path]:
 
 def refuse_unpaired_worlds(specs: "tuple[Path, ...] | list[Path]") -> None:
     """A pair's two drives must share a world frame: simulated drives of two different worlds do not."""
-    import re
-
     from recorders.session.reader import SessionReader
 
     for spec in specs:
@@ -71,9 +69,7 @@ def refuse_unpaired_worlds(specs: "tuple[Path, ...] | list[Path]") -> None:
         worlds = []
         for path in (keys, queries):
             with SessionReader(path) as reader:
-                info = reader.info
-            found = re.search(r"\bworld=(\S+)", info.source) if info.source_kind == "sim" else None
-            worlds.append(found.group(1) if found else None)
+                worlds.append(simulated_world(reader.info))
         if None not in worlds and worlds[0] != worlds[1]:
             raise UserInputError(queries, f"was driven in world {worlds[1]!r}, its key session {keys} in {worlds[0]!r}: "
                                  "a pair must share a world frame")
@@ -148,7 +144,8 @@ def prepare_scene(model: RNRMapModel, spec: Path, every: int, max_queries: int, 
         m, wq = query_map(model, q_rgb[k:k + 1], queries.depth[k:k + 1], queries.K[k:k + 1], T)
         Mq.append(m), Nq.append(wq), cells.append(c), yaws.append(yaw)
     if not Mq:
-        raise UserInputError(query_path or path, "no query frame lies inside its key map")
+        raise UserInputError(query_path or path, "no query frame lies inside its key map, within 1 m of what the "
+                             "key map saw (do the two drives cover the same place?)")
     name = Path(path).stem if query_path is None else f"{Path(path).stem}+{Path(query_path).stem}"
     return TrainingScene(name, normalized(S, N), N, frame, torch.stack(Mq), torch.stack(Nq),
                          torch.stack(cells).float(), torch.tensor(yaws, dtype=torch.float32))

@@ -28,11 +28,17 @@ def refuse_evaluation_sessions(paths: "list[Path] | tuple[Path, ...]") -> None:
             raise UserInputError(path, f"is the evaluation session {name!r}: evaluation sessions are never trained on")
 
 
+def simulated_world(info: SessionInfo) -> str | None:
+    """The simulator's world a session was driven in (e.g. 'lab', 'apartment:3'); None for real data."""
+    world = re.search(r"\bworld=(\S+)", info.source) if info.source_kind == "sim" else None
+    return world.group(1) if world else None
+
+
 def evaluation_name(info: SessionInfo, path: str | Path) -> str | None:
     """The evaluation session this one is (e.g. 'lab', 'tum_fr3_teddy_200'), or None."""
-    world = re.search(r"\bworld=(\S+)", info.source) if info.source_kind == "sim" else None
-    if world and world.group(1) in EVALUATION_WORLDS:
-        return world.group(1)
+    world = simulated_world(info)
+    if world in EVALUATION_WORLDS:
+        return world
     names = [Path(path).stem]
     if info.source and info.source_kind != "sim":
         names.append(Path(info.source.rstrip("/")).name)
