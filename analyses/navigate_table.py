@@ -19,12 +19,16 @@ PAPER_TABLE_III = {
 WORLDS = ("lab", "corridor")
 ORACLE = "+oracle-goal"
 DEPTH_CHECK = "+depth-check"
+CONFIRM = "+goal-confirmed"
 
 
 def row_key(metrics: dict[str, Any]) -> str:
-    """One table row per method, and another for each of its goal variants (oracle goal, depth check)."""
+    """One table row per method, and another for each of its goal variants (oracle goal, depth check,
+    confirmed on arrival)."""
     goal = str(metrics.get("goal", ""))
-    return metrics["method"] + (ORACLE if goal.startswith("oracle") else DEPTH_CHECK if "depth check" in goal else "")
+    variant = (ORACLE if goal.startswith("oracle") else DEPTH_CHECK if "depth check" in goal
+               else CONFIRM if "confirmed on arrival" in goal else "")
+    return metrics["method"] + variant
 
 
 def read_run(run: Path) -> tuple[dict[str, Any], list[dict[str, str]]]:
@@ -90,6 +94,9 @@ def navigate_table(runs: list[Path], out: Path) -> dict[str, Any]:
         elif method.endswith(DEPTH_CHECK):
             base_name = PAPER_TABLE_III.get(method[: -len(DEPTH_CHECK)], (method,))[0]
             name, paper = f"{base_name}, goal re-ranked by its depth (beside the protocol)", [None] * 4
+        elif method.endswith(CONFIRM):
+            base_name = PAPER_TABLE_III.get(method[: -len(CONFIRM)], (method,))[0]
+            name, paper = f"{base_name}, goal confirmed on arrival (beside the protocol)", [None] * 4
         paper_txt = "—" if paper[0] is None else f"{paper[0]:.1f} / {paper[1]:.1f} / {paper[2]:.1f} / {paper[3]:.1f}"
         total = s_tot / n_tot if n_tot else None
         lines.append(f"| {name} | {cells.get('lab', '—')} | {cells.get('corridor', '—')} | {_pct(total)} | "

@@ -44,6 +44,8 @@ from workbench.localization.localizer import CorrelationLocalizer
 from workbench.localization.pose2d import planar_pose
 from workbench.mapping import BuildMapConfig, build_map
 from workbench.navigation.method_names import NAV_ENCODER_OF, NAV_METHODS
+from workbench.navigation.goal_confirmation import (CANDIDATE_SEPARATION_M, GOAL_CANDIDATES, GoalConfirmation,
+                                                    ViewMatcher)
 from workbench.navigation.methods import DEPTH_CHECK_WEIGHT, GoalLocator, make_tracker
 from workbench.navigation.navigator import (MAX_STEPS, Episode, NavigationConfig, base_of, camera_offset, navigate,
                                             to_observation)
@@ -65,6 +67,9 @@ NAV_RESOLUTION = (160, 120)
 # A goal image whose best logit stays below this is not localized. Off by default (0): on the lab and corridor
 # goal views the scores (10-18) did not separate right placements from wrong ones.
 MIN_GOAL_SCORE = 0.0
+GOAL_CHECKS = ("none", "depth", "confirm")
+GOAL_LABELS = {"none": "localized goal image", "depth": "localized goal image, depth check",
+               "confirm": "localized goal image, confirmed on arrival"}
 
 
 @dataclass(frozen=True)
@@ -83,7 +88,8 @@ class NavigateConfig:
     rrd: bool = True
     force: bool = False
     progress: bool = False
-    goal_check: str = "none"  # "depth": the heatmap's best placements of the goal re-ranked by its depth image
+    goal_check: str = "none"  # "depth": the heatmap's best placements of the goal re-ranked by its depth image;
+    # "confirm": the heatmap's next-best places visited in turn until the view matches the goal image
     rrd_path: Path | None = None  # None: RUN/navigate.rrd
     connect: str | None = None  # also stream to the Rerun viewer at this address
 
@@ -234,8 +240,11 @@ def _navigate_world(config: NavigateConfig) -> dict[str, Any]:
     except ValueError as exc:
         raise UserInputError(None, str(exc)) from None
     points = viewpoints(world)
-    if config.goal_check not in ("none", "depth"):
-        raise UserInputError(None, f"unknown --goal-check {config.goal_check!r}; expected none or depth")
+    if config.goal_check not in GOAL_CHECKS:
+        raise UserInputError(None, f"unknown --goal-check {config.goal_check!r}; expected one of {', '.join(GOAL_CHECKS)}")
+    if config.goal_check == "confirm" and config.oracle_goal:
+        raise UserInputError(None, "--goal-check confirm and --oracle-goal exclude each other: an oracle goal is "
+                             "not localized, so there is nothing to confirm")
     pairs = episode_pairs(config.pairs, len(points))
     out = Path(config.out)
     if out.exists() and not out.is_dir():
@@ -275,7 +284,13 @@ def _navigate_world(config: NavigateConfig) -> dict[str, Any]:
         offset = camera_offset(mount)
         goal_obs = goal_robot.observe()
         cv2.imwrite(str(out / "episodes" / f"{k:02d}_goal.png"), cv2.cvtColor(goal_obs.rgb, cv2.COLOR_RGB2BGR))
-        goal_cam_est, score = locator.locate(to_observation(goal_obs, mount))
+        confirm = None
+        if config.goal_check == "confirm":
+            places, score = locator.candidates(to_observation(goal_obs, mount), GOAL_CANDIDATES, CANDIDATE_SEPARATION_M)
+            goal_cam_est = places[0]
+            confirm = GoalConfirmation(list(places[1:]), ViewMatcher(goal_obs.rgb, goal_obs.K))
+        else:
+            goal_cam_est, score = locator.locate(to_observation(goal_obs, mount))
         goal_true_cam = planar_pose((to_map @ goal_robot.jackal.T_world_camera()))
         goal_true = base_of(goal_true_cam, offset)
         localized_goal_error = float(np.hypot(*(base_of(goal_cam_est, offset)[:2] - goal_true[:2])))
@@ -291,7 +306,7 @@ def _navigate_world(config: NavigateConfig) -> dict[str, Any]:
         truth_base: list[np.ndarray] = []  # the true base pose after each step
 
         def on_step(step, sim=sim, truth_base=truth_base, k=k, goal_true=goal_true,
-                    goal_est=base_of(goal_cam_est, offset)) -> bool:
+                    goal_est=base_of(goal_cam_est, offset)) -> bool:  # (the first place, when confirming)
             nonlocal global_index
             tb = base_of(planar_pose((to_map @ sim.jackal.T_world_camera())), offset)  # after the action
             truth_base.append(tb)
@@ -308,7 +323,7 @@ def _navigate_world(config: NavigateConfig) -> dict[str, Any]:
         else:
             tracker = make_tracker(config.method, loc, encoder, rnrmap, np.random.default_rng(ep_seed))
             prior = start_true_cam if config.method == "odometry" else None  # the baseline: dead reckoning
-            episode = navigate(robot, tracker, grid, goal_cam_est, score, nav, prior, on_step)
+            episode = navigate(robot, tracker, grid, goal_cam_est, score, nav, prior, on_step, confirm)
         robot.finish()
         loc_ms += [s.loc_ms for s in episode.steps]
         start_true = base_of(start_true_cam, offset)
@@ -358,6 +373,8 @@ def score_episode(k: int, start_name: str, goal_name: str, sim: SimRobot, world:
         "outcome": episode.outcome, "lost_at_step": "" if lost is None else lost,
         "mean_loc_error_m": round(float(err.mean()), 3) if len(err) else "",
         "replans": sum(1 for s in episode.steps if s.replanned),
+        "goal_visits": episode.goal_visits,
+        "goal_confirmed": "" if episode.goal_confirmed is None else episode.goal_confirmed,
     }
     row["cause"] = failure_cause(row) if episode.outcome != "goal_not_localized" else "goal not localized"
     return row
@@ -365,7 +382,7 @@ def score_episode(k: int, start_name: str, goal_name: str, sim: SimRobot, world:
 
 CSV_COLUMNS = ("episode", "start", "goal", "success", "success_1m", "final_error_m", "goal_error_m", "goal_score",
                "path_length_m", "shortest_m", "spl", "steps", "collisions", "outcome", "lost_at_step",
-               "mean_loc_error_m", "replans", "localized_goal_error_m", "cause")
+               "mean_loc_error_m", "replans", "localized_goal_error_m", "goal_visits", "goal_confirmed", "cause")
 
 
 def write_episodes_csv(path: Path, rows: list[dict[str, Any]]) -> None:
@@ -399,8 +416,7 @@ def summarize(config: NavigateConfig, rows: list[dict[str, Any]], loc_ms: list[f
         "failure_causes": causes, "goal_error_m_median": round(float(np.median([r["goal_error_m"] for r in rows])), 3),
         "wall_s": round(wall_s, 1), "seed": config.seed, "pairs": config.pairs, "pose_source": config.pose_source,
         "max_steps": config.max_steps, "resolution": list(NAV_RESOLUTION),
-        "goal": "oracle (ablation: the goal's true pose)" if config.oracle_goal else (
-            "localized goal image, depth check" if config.goal_check == "depth" else "localized goal image"),
+        "goal": "oracle (ablation: the goal's true pose)" if config.oracle_goal else GOAL_LABELS[config.goal_check],
         "localized_goal_error_m_median": round(float(np.median([r["localized_goal_error_m"] for r in rows])), 3),
         "checkpoints": [checkpoint_identity(d) for d in used_checkpoints(config.method)], "machine": machine(),
     }

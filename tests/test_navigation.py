@@ -274,3 +274,19 @@ def test_the_depth_checked_goal_is_its_own_row_of_the_table(lab_survey, cli, tmp
     assert json.loads(out)["goal"] == "localized goal image, depth check"
     assert cli("navigate-table", run, "--out", tmp_path / "t.md")[0] == 0
     assert "goal re-ranked by its depth (beside the protocol)" in (tmp_path / "t.md").read_text()
+
+
+def test_the_goal_confirmed_on_arrival_is_its_own_row_and_excludes_the_oracle_goal(lab_survey, cli, tmp_path):
+    run = tmp_path / "confirm"
+    code, out, err = cli("navigate", "--world", "lab", "--method", "odometry", "--pairs", "1-2", "--survey", lab_survey,
+                         "--max-steps", "3", "--goal-check", "confirm", "--no-rrd", "--out", run, "--json")
+    assert code == 0, err
+    assert json.loads(out)["goal"] == "localized goal image, confirmed on arrival"
+    with open(run / "episodes.csv") as f:
+        row = next(csv.DictReader(f))
+    assert int(row["goal_visits"]) >= 1
+    assert cli("navigate-table", run, "--out", tmp_path / "t.md")[0] == 0
+    assert "goal confirmed on arrival (beside the protocol)" in (tmp_path / "t.md").read_text()
+    code, _, err = cli("navigate", "--world", "lab", "--method", "odometry", "--pairs", "1-2", "--survey", lab_survey,
+                       "--goal-check", "confirm", "--oracle-goal", "--no-rrd", "--out", tmp_path / "both")
+    assert code == 2 and "exclude each other" in err and "Traceback" not in err

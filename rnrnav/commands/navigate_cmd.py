@@ -32,9 +32,11 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--oracle-goal", action="store_true",
                    help="ablation, not the protocol: drive to the goal's true pose (the goal image is still localized "
                    "and its error reported), to tell goal localization apart from tracking and planning")
-    p.add_argument("--goal-check", choices=("none", "depth"), default="none",
-                   help="depth: beside the paper's protocol, re-rank the heatmap's best placements of the goal image "
-                   "by how its depth fits the map's occupancy (none: the best cell and heading of H, as the paper)")
+    p.add_argument("--goal-check", choices=("none", "depth", "confirm"), default="none",
+                   help="beside the paper's protocol: depth re-ranks the heatmap's best placements of the goal image "
+                   "by how its depth fits the map's occupancy; confirm drives to the heatmap's best places in turn "
+                   "and stops only where the robot's view matches the goal image (none: the best cell and heading "
+                   "of H, as the paper)")
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--no-rrd", action="store_true", help="do not write navigate.rrd")
     add_rerun_arguments(p, "write the episodes' recording here instead of RUN/navigate.rrd")

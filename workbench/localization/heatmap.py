@@ -48,6 +48,25 @@ class Heatmap:
         return np.stack([self.frame.origin_x + (self.u0 + i) * s, self.frame.origin_y + (self.v0 + j) * s,
                          ((self.r0 + a) % self.R) * (2 * math.pi / self.R)], axis=-1).astype(np.float64)
 
+    def distinct_best(self, k: int, separation_m: float, pool: int = 5000) -> np.ndarray:
+        """Up to k poses (k, 3), best first: the argmax, then each next-best entry at least `separation_m`
+        from every pose already taken (a place's other headings and neighbour cells are one hypothesis)."""
+        flat = self.logits.reshape(-1).numpy()
+        pool = min(pool, flat.size)
+        idx = np.argpartition(-flat, pool - 1)[:pool]
+        idx = idx[np.argsort(-flat[idx], kind="stable")]
+        A, su, sv = self.logits.shape
+        a, rest = np.divmod(idx, su * sv)
+        i, j = np.divmod(rest, sv)
+        poses = self.pose_of(i, j, a)
+        kept: list[int] = []
+        for n in range(len(poses)):
+            if all(math.hypot(*(poses[n, :2] - poses[m, :2])) >= separation_m for m in kept):
+                kept.append(n)
+                if len(kept) == k:
+                    break
+        return poses[kept]
+
     def sample(self, n: int, rng: np.random.Generator, top: int = 2000) -> np.ndarray:
         """n poses drawn from softmax(H) over its `top` best entries, jittered within their cell and bin."""
         lp = self.log_probs().reshape(-1)

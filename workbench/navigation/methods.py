@@ -5,6 +5,7 @@ from __future__ import annotations
 import numpy as np
 
 from workbench.localization.depth_scan import DepthScan
+from workbench.localization.heatmap import Heatmap
 from workbench.localization.localizer import CorrelationLocalizer
 from workbench.localization.methods import (CorrelationArgmax, CorrelationFilter, Observation, OdometryOnly,
                                             RenderOptimization, StepResult, free_area_m2)
@@ -37,8 +38,18 @@ class GoalLocator:
 
     def locate(self, obs: Observation) -> tuple[np.ndarray, float]:
         H = self.loc.global_heatmap(self.loc.encode(obs.rgb, obs.depth, obs.K, obs.T))
+        return self._best(H, obs), H.raw_score()
+
+    def candidates(self, obs: Observation, k: int, separation_m: float) -> tuple[np.ndarray, float]:
+        """The best placement (as `locate`) and then the heatmap's next-best distinct places: (k', 3), k' <= k."""
+        H = self.loc.global_heatmap(self.loc.encode(obs.rgb, obs.depth, obs.K, obs.T))
+        best = self._best(H, obs)
+        others = [p for p in H.distinct_best(k, separation_m) if np.hypot(*(p[:2] - best[:2])) >= separation_m]
+        return np.array([best] + others[: k - 1]), H.raw_score()
+
+    def _best(self, H: Heatmap, obs: Observation) -> np.ndarray:
         if self.scan is None:
-            return H.best(), H.raw_score()
+            return H.best()
         lp = H.log_probs()
         flat = lp.reshape(-1)
         top = np.argpartition(-flat, min(self.top, flat.size) - 1)[: self.top]
@@ -46,7 +57,7 @@ class GoalLocator:
         i, j = np.divmod(rest, lp.shape[2])
         candidates = H.pose_of(i, j, a)
         score = flat[top] + self.depth_weight * self.scan.log_likelihood(self.scan.points(obs), candidates)
-        return candidates[int(np.argmax(score))], H.raw_score()
+        return candidates[int(np.argmax(score))]
 
 
 class LocalizedOptimization:

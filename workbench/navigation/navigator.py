@@ -6,6 +6,7 @@ from the localization method fed with odometry increments.
 
 from __future__ import annotations
 
+import math
 import time
 from dataclasses import dataclass
 from typing import Callable, Protocol
@@ -18,11 +19,16 @@ from recorders.sim.jackal import Action
 from recorders.sim.robot import Observation as RobotObservation
 from recorders.sim.robot import Robot
 from workbench.localization.methods import Observation, StepResult
-from workbench.localization.pose2d import between, compose, planar_pose
+from workbench.localization.pose2d import between, compose, planar_pose, wrap_angle
+from workbench.navigation.goal_confirmation import GoalConfirmation
 from workbench.navigation.planner import Planner, PlannerConfig
 from workbench.rnrmap.camera import standardize
 
 MAX_STEPS = 500  # as NRNS: give up after this many actions
+# Confirming a goal on arrival (goal_confirmation.py): turn until the estimated heading is within this of the
+# goal's (turns are 10 degrees), at most this many turns, then compare the view.
+ALIGN_RAD = math.radians(6.0)
+MAX_ALIGN_TURNS = 18
 
 
 class Tracker(Protocol):
@@ -72,6 +78,8 @@ class Episode:
     steps: list[Step]
     outcome: str  # "stopped" (by itself), "no_path", "step_limit", "interrupted" (on_step said stop)
     paths: list[np.ndarray]
+    goal_visits: int = 1  # places driven to (more than one only when confirming the goal on arrival)
+    goal_confirmed: bool | None = None  # None: not checked; False: no place matched the goal image
 
 
 @dataclass(frozen=True)
@@ -82,12 +90,17 @@ class NavigationConfig:
 
 def navigate(robot: Robot, tracker: Tracker, grid: OccupancyGrid, goal_camera: np.ndarray, goal_score: float,
              config: NavigationConfig = NavigationConfig(), prior: np.ndarray | None = None,
-             on_step: Callable[[Step], bool] | None = None) -> Episode:
+             on_step: Callable[[Step], bool] | None = None, confirm: GoalConfirmation | None = None) -> Episode:
     """Drive to the goal (the goal image's camera pose as localized on the map). `prior` is a start pose for
-    methods that need one (odometry alone); `on_step` sees every step and may end the episode (False)."""
+    methods that need one (odometry alone); `on_step` sees every step and may end the episode (False).
+    With `confirm`, arriving is not enough: the robot turns to the goal's heading and stops only where its
+    view matches the goal image, else it drives to the next alternative (and stops after the last)."""
     mount = robot.camera_mount()
     offset = camera_offset(mount)
-    goal_base = base_of(np.asarray(goal_camera, float), offset)
+    goal_camera = np.asarray(goal_camera, float)
+    goal_base = base_of(goal_camera, offset)
+    alternatives = list(confirm.alternatives) if confirm is not None else []
+    visits, align_turns, confirmed, refined = 1, 0, None, False
     planner = Planner(grid, goal_base[:2], config.planner)
     odom_cam = planar_pose(robot.act(Action.STOP).T_odom_base @ mount)  # STOP does not move: the odometry now
     obs = robot.observe()
@@ -104,7 +117,39 @@ def navigate(robot: Robot, tracker: Tracker, grid: OccupancyGrid, goal_camera: n
         jumped = predicted is not None and float(np.hypot(*(est[:2] - predicted[:2]))) > config.planner.replan_jump_m
         before = planner.replans
         action, reachable = planner.action(base, jumped)
-        replanned = planner.replans > before
+        switched = False
+        # arrived, with the goal to confirm (or the next place cannot be reached): is this the goal?
+        while confirm is not None and action is Action.STOP and (reachable or (switched and alternatives)):
+            if refined and not reachable:  # the goal its own view gave lies out of reach: stop here
+                break
+            if reachable:
+                turn = float(wrap_angle(goal_base[2] - base[2]))
+                if abs(turn) > ALIGN_RAD and align_turns < MAX_ALIGN_TURNS:
+                    action, align_turns = (Action.TURN_LEFT if turn > 0 else Action.TURN_RIGHT), align_turns + 1
+                    break
+                if refined:  # arrived where the goal image's own view put the goal
+                    break
+                rel = confirm.matcher.goal_from_here(obs.rgb, obs.depth_mm)
+                if rel is not None:  # the goal's own view: take the goal from it, once
+                    confirmed, refined = True, True
+                    goal_camera = compose(est, rel)
+                    goal_base = base_of(goal_camera, offset)
+                    planner = Planner(grid, goal_base[:2], config.planner)
+                    switched = True
+                    action, reachable = planner.action(base, False)
+                    continue
+                if confirm.matcher.matches(obs.rgb):  # the same view, but no pose from it: stop here
+                    confirmed = True
+                    break
+            if not alternatives:
+                confirmed = False
+                break
+            goal_camera = np.asarray(alternatives.pop(0), float)  # the heatmap's next-best place
+            goal_base = base_of(goal_camera, offset)
+            planner = Planner(grid, goal_base[:2], config.planner)
+            visits, align_turns, switched = visits + 1, 0, True
+            action, reachable = planner.action(base, False)
+        replanned = switched or planner.replans > before
         new_path = planner.path.copy() if replanned and planner.path is not None else None
         if new_path is not None:
             paths.append(new_path)
@@ -127,5 +172,5 @@ def navigate(robot: Robot, tracker: Tracker, grid: OccupancyGrid, goal_camera: n
         if on_step is not None and on_step(step) is False:
             outcome = "interrupted"
             break
-    return Episode(np.asarray(goal_camera, float), goal_base, float(goal_score), steps, outcome, paths)
+    return Episode(goal_camera, goal_base, float(goal_score), steps, outcome, paths, visits, confirmed)
 

@@ -92,6 +92,10 @@ class Planner:
         xy = pose[:2]
         if float(np.hypot(*(self.goal - xy))) < self.config.stop_distance_m:
             return Action.STOP, True
+        # a goal estimated inside the safety margin is reached at its nearest free cell (else the robot would
+        # circle there until the step limit)
+        if self.goal_on_grid is not None and float(np.hypot(*(self.goal_on_grid - xy))) < self.config.stop_distance_m:
+            return Action.STOP, True
         if self.needs_replan(xy, jumped) and not self.plan(xy):
             return Action.STOP, False
         target = self.local_goal
