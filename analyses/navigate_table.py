@@ -68,7 +68,9 @@ def navigate_table(runs: list[Path], out: Path) -> dict[str, Any]:
              "threshold; SPL with the shortest path on the true free space. Paper: real Jackal, 20 lab and 12 "
              "corridor episodes. Odometry alone is the trivial baseline (dead reckoning from the true start, the goal "
              "localized as RNR-Nav does). Oracle-goal rows are an ablation outside the protocol: the robot is given "
-             "the goal's true pose, which separates goal localization from tracking and planning.", "",
+             "the goal's true pose, which separates goal localization from tracking and planning. Rows beside the "
+             "protocol change only how the goal image is placed (re-ranked by its depth, or confirmed on arrival by "
+             "matching the robot's view against it).", "",
              "| method | lab SR (%) | corridor SR (%) | total SR (%) | SR 1 m (%) | SPL | collisions | loc ms / step "
              "(median) | steps (median) | paper lab / corridor / total / ms |",
              "|---|---|---|---|---|---|---|---|---|---|"]

@@ -5,8 +5,8 @@ heatmap's next-best distinct place, and so on for a few places.
 
 Why: a goal image is one close view of a wall or an object (about 22 observed cells), and its best placement
 on the map is often a look-alike place, while the right place is often among the next few: on held-out
-apartments 31-36 the best place lies within 0.5 m of the truth for 17 % of 89 close views, one of the 5
-places for 39 % (docs/results/navigation.md). Two images of the same view, by contrast, are easy to tell
+apartments 31-36 the best place lies within 0.5 m of the truth for 18 % of 89 close views, one of the 5
+places for 39 % (benchmarks/goal_views.py). Two images of the same view, by contrast, are easy to tell
 from two different views: ORB matches that agree on one homography.
 """
 
@@ -21,10 +21,10 @@ import numpy as np
 GOAL_CANDIDATES = 5
 CANDIDATE_SEPARATION_M = 0.75
 # ORB matches consistent with one homography (RANSAC, 4 px) for two views to count as the same. Set on
-# held-out apartments 31-36 (never lab or corridor): of 206 views within about 0.15 m and 4 degrees of a goal
-# view 85 % reach 40, of 995 views of other places (more than 1 m away) none (at most 29; 25 would accept
-# 0.1 % of them and 93 % of the right ones). Repeated textures (the floor's tiles, a building's look-alike
-# posters) give other places their 20-35 matches, so the bar is above them.
+# held-out apartments 31-36, never lab or corridor (benchmarks/goal_views.py): of 349 views within about
+# 0.15 m and 4 degrees of a goal view 83 % reach 40, of 1,676 views of other places (more than 1 m away)
+# 0.12 % do (at most 43; a bar of 30 takes 92 % and 0.18 %, 50 takes 73 % and none). Repeated textures
+# (floor tiles, a building's look-alike signs and posters) give other places their 20-40 matches.
 MIN_INLIERS = 40
 RANSAC_PX = 4.0
 MAX_RELATIVE_M = 3.0  # a relative pose farther than this from a matching view is a wrong PnP solution
