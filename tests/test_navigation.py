@@ -266,27 +266,23 @@ def test_episodes_on_a_map_from_recovered_poses_are_scored_in_that_map_s_world(l
         ground_truth_to_map({**rnrmap.info, "ground_truth_fit": None}, tmp_path / "m.rnrmap")
 
 
-def test_the_depth_checked_goal_is_its_own_row_of_the_table(lab_survey, cli, tmp_path):
-    run = tmp_path / "depth"
+@pytest.mark.parametrize("check, goal, row", [
+    ("depth", "localized goal image, depth check", "goal re-ranked by its depth (beside the protocol)"),
+    ("confirm", "localized goal image, confirmed on arrival", "goal confirmed on arrival (beside the protocol)"),
+])
+def test_a_goal_check_beside_the_protocol_is_its_own_row_of_the_table(lab_survey, cli, tmp_path, check, goal, row):
+    run = tmp_path / check
     code, out, err = cli("navigate", "--world", "lab", "--method", "odometry", "--pairs", "1-2", "--survey", lab_survey,
-                         "--max-steps", "3", "--goal-check", "depth", "--no-rrd", "--out", run, "--json")
+                         "--max-steps", "3", "--goal-check", check, "--no-rrd", "--out", run, "--json")
     assert code == 0, err
-    assert json.loads(out)["goal"] == "localized goal image, depth check"
-    assert cli("navigate-table", run, "--out", tmp_path / "t.md")[0] == 0
-    assert "goal re-ranked by its depth (beside the protocol)" in (tmp_path / "t.md").read_text()
-
-
-def test_the_goal_confirmed_on_arrival_is_its_own_row_and_excludes_the_oracle_goal(lab_survey, cli, tmp_path):
-    run = tmp_path / "confirm"
-    code, out, err = cli("navigate", "--world", "lab", "--method", "odometry", "--pairs", "1-2", "--survey", lab_survey,
-                         "--max-steps", "3", "--goal-check", "confirm", "--no-rrd", "--out", run, "--json")
-    assert code == 0, err
-    assert json.loads(out)["goal"] == "localized goal image, confirmed on arrival"
+    assert json.loads(out)["goal"] == goal
     with open(run / "episodes.csv") as f:
-        row = next(csv.DictReader(f))
-    assert int(row["goal_visits"]) >= 1
+        assert int(next(csv.DictReader(f))["goal_visits"]) >= 1
     assert cli("navigate-table", run, "--out", tmp_path / "t.md")[0] == 0
-    assert "goal confirmed on arrival (beside the protocol)" in (tmp_path / "t.md").read_text()
+    assert row in (tmp_path / "t.md").read_text()
+
+
+def test_confirming_an_oracle_goal_is_refused_in_one_line(lab_survey, cli, tmp_path):
     code, _, err = cli("navigate", "--world", "lab", "--method", "odometry", "--pairs", "1-2", "--survey", lab_survey,
                        "--goal-check", "confirm", "--oracle-goal", "--no-rrd", "--out", tmp_path / "both")
     assert code == 2 and "exclude each other" in err and "Traceback" not in err
