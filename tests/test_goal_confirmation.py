@@ -55,11 +55,11 @@ def test_the_goal_view_matches_itself_nearby_gives_its_pose_and_rejects_another_
     near = SimRobot(world, back, 2, KINECT)
     obs = near.observe()
     assert matcher.matches(obs.rgb)
-    rel = matcher.goal_from_here(obs.rgb, obs.depth_mm)
+    matched, rel = matcher.check(obs.rgb, obs.depth_mm)
     truth = between(planar_pose(near.jackal.T_world_camera()), planar_pose(goal.jackal.T_world_camera()))
-    assert rel is not None and np.hypot(*(rel[:2] - truth[:2])) < 0.08 and abs(rel[2] - truth[2]) < math.radians(3)
+    assert matched and rel is not None and np.hypot(*(rel[:2] - truth[:2])) < 0.08 and abs(rel[2] - truth[2]) < math.radians(3)
     other = SimRobot(world, b, 3, KINECT).observe()  # another landmark's view
-    assert not matcher.matches(other.rgb) and matcher.goal_from_here(other.rgb, other.depth_mm) is None
+    assert not matcher.matches(other.rgb) and matcher.check(other.rgb, other.depth_mm) == (False, None)
 
 
 def test_the_navigator_rejects_a_place_that_looks_different_and_stops_at_the_goal_it_confirms():

@@ -65,14 +65,18 @@ class ViewMatcher:
     def matches(self, rgb: np.ndarray) -> bool:
         return self.inliers(rgb) >= self.min_inliers
 
-    def goal_from_here(self, rgb: np.ndarray, depth_mm: np.ndarray) -> np.ndarray | None:
-        """Where the goal camera stands relative to this one, as a planar pose (forward, left, turn) in this
-        camera's frame: the matches lifted to 3-D through this frame's depth, PnP against the goal image (the
-        two cameras share the Kinect's intrinsics). None when the views do not match or PnP fails."""
+    def check(self, rgb: np.ndarray, depth_mm: np.ndarray) -> tuple[bool, np.ndarray | None]:
+        """(the views match, where the goal camera stands relative to this one): a planar pose (forward, left,
+        turn) in this camera's frame from the matches lifted to 3-D through this frame's depth, PnP against the
+        goal image (the two cameras share the Kinect's intrinsics); None when they do not match or PnP fails.
+        One feature match serves both answers."""
         pg, pq = self.correspondences(rgb)
-        K = self.K
         if len(pg) < self.min_inliers:
-            return None
+            return False, None
+        return True, self._relative_pose(pg, pq, depth_mm)
+
+    def _relative_pose(self, pg: np.ndarray, pq: np.ndarray, depth_mm: np.ndarray) -> np.ndarray | None:
+        K = self.K
         u, v = np.round(pq[:, 0]).astype(int), np.round(pq[:, 1]).astype(int)
         h, w = depth_mm.shape
         ok = (u >= 0) & (u < w) & (v >= 0) & (v < h)

@@ -129,7 +129,7 @@ def navigate(robot: Robot, tracker: Tracker, grid: OccupancyGrid, goal_camera: n
                     break
                 if refined:  # arrived where the goal image's own view put the goal
                     break
-                rel = confirm.matcher.goal_from_here(obs.rgb, obs.depth_mm)
+                matched, rel = confirm.matcher.check(obs.rgb, obs.depth_mm)
                 if rel is not None:  # the goal's own view: take the goal from it, once
                     confirmed, refined = True, True
                     goal_camera = compose(est, rel)
@@ -138,7 +138,7 @@ def navigate(robot: Robot, tracker: Tracker, grid: OccupancyGrid, goal_camera: n
                     switched = True
                     action, reachable = planner.action(base, False)
                     continue
-                if confirm.matcher.matches(obs.rgb):  # the same view, but no pose from it: stop here
+                if matched:  # the same view, but no pose from it: stop here
                     confirmed = True
                     break
             if not alternatives:
