@@ -115,15 +115,19 @@ class FakeLocalizer:
     def __init__(self, frame: MapFrame) -> None:
         self.frame = frame
         self.where = (0.0, 0.0, 0.0)
+        self.decoy: tuple[float, float, float] | None = None  # a look-alike place, matching better than the truth
 
     def encode(self, *args):
         return None
 
     def global_heatmap(self, query):
-        return _peak(self.frame, self.where)
+        H = _peak(self.frame, self.where)
+        if self.decoy is not None:
+            H.logits = torch.maximum(H.logits, _peak(self.frame, self.decoy, height=18.0).logits)
+        return H
 
     def window_heatmap(self, query, lo, hi, yaw, half):
-        H = _peak(self.frame, self.where)
+        H = self.global_heatmap(query)
         s = self.frame.grid.cell_m
         u0, v0 = int((lo[0] - self.frame.origin_x) / s), int((lo[1] - self.frame.origin_y) / s)
         u1, v1 = int((hi[0] - self.frame.origin_x) / s) + 2, int((hi[1] - self.frame.origin_y) / s) + 2
@@ -136,7 +140,7 @@ class FakeLocalizer:
 
 def test_the_filter_tracks_then_finds_a_kidnapped_robot_again():
     errors = _kidnap_errors(FilterConfig())
-    assert errors[0] > 2.0 and frames_to_recover(np.array(errors), 0) <= FilterConfig().global_confirm
+    assert errors[0] > 2.0 and frames_to_recover(np.array(errors), 0) <= 3
     without_recovery = _kidnap_errors(FilterConfig(recovery_drop=math.inf, global_check_every=0))
     assert min(without_recovery) > 2.0  # what recovery is for: the plain filter stays where it was
     periodic_only = _kidnap_errors(FilterConfig(recovery_drop=math.inf, global_check_every=5))
@@ -162,6 +166,31 @@ def _kidnap_errors(cfg) -> list[float]:
     pose = np.array([4.0, 3.0, -2.0])  # carried off, the odometry says nothing
     loc.where = tuple(pose)
     return [np.hypot(*(pf.step(obs, np.zeros(3)).estimate[:2] - pose[:2])) for _ in range(12)]
+
+
+def test_a_look_alike_place_for_a_few_frames_does_not_take_the_cloud_away():
+    """The old recovery moved the cloud to wherever the global best out-matched it on 3 consecutive frames;
+    a rival must keep out-matching it where the odometry carries it. A look-alike view matches some other
+    place, and the next view another one (a mirrored corridor runs the other way)."""
+    from workbench.localization.methods import CorrelationFilter, Observation
+
+    frame = MapFrame(-8.0, -8.0, GridConfig(64, 64, 0.25))
+    loc = FakeLocalizer(frame)
+    pf = CorrelationFilter(loc, 300, np.random.default_rng(0), FilterConfig(global_check_every=1))
+    obs = Observation(None, None, None, np.eye(4))
+    pose = np.array([-3.0, -2.0, 0.3])
+    loc.where = tuple(pose)
+    pf.start(obs, pose)
+    step = np.array([0.1, 0.0, 0.02])
+    errors, rivals = [], 0
+    for k in range(30):
+        pose = compose(pose, step)
+        loc.where = tuple(pose)
+        loc.decoy = [(4.0, 3.0, -2.0), (3.0, 4.0, 1.0), (5.0, -3.0, 2.5), (-4.0, 5.0, 0.0)][k - 5] if 5 <= k < 9 else None
+        errors.append(np.hypot(*(pf.step(obs, step).estimate[:2] - pose[:2])))
+        rivals += pf.rival is not None
+    assert max(errors) < 0.3
+    assert rivals >= 2  # it was considered, not missed
 
 
 def test_heatmap_reads_probabilities_at_particles_inside_and_outside_a_window():

@@ -106,6 +106,10 @@ class Heatmap:
                     out += w * val
         return out
 
+    def logits_at(self, poses: np.ndarray) -> np.ndarray:
+        """The raw logits at continuous poses, interpolated as log_prob_at (so two windows compare)."""
+        return self.log_prob_at(poses) + float(torch.logsumexp(self.logits.reshape(-1), 0))
+
     def image(self) -> np.ndarray:
         """(V, U) float: the best heading's probability per cell (for viewing; rows run along y)."""
         return np.exp(self.log_probs()).max(0).T.astype(np.float32)

@@ -20,7 +20,7 @@ from workbench.localization.heatmap import Heatmap
 from workbench.localization.localizer import CorrelationLocalizer
 from workbench.localization.method_names import ENCODER_OF, METHODS  # noqa: F401 - re-exported
 from workbench.localization.particle_filter import FilterConfig, MotionNoise, ParticleFilter, sample_motion, weighted_mean
-from workbench.localization.pose2d import compose, egocentric
+from workbench.localization.pose2d import compose, egocentric, wrap_angle
 from workbench.localization.render_probe import camera_directions, camera_pose, ray_depths, render_small
 from workbench.rnrmap.camera import ray_depth, scale_intrinsics_t
 from workbench.rnrmap.mapfile import OCC_FREE, RNRMap
@@ -77,14 +77,19 @@ class CorrelationArgmax:
 
 
 class CorrelationFilter:
-    """RNR-Nav: the particle filter on the heatmap, searched in a window around the cloud while tracking."""
+    """RNR-Nav: the particle filter on the heatmap, searched in a window around the cloud while tracking.
+    A better match elsewhere on the map starts a rival cloud, which takes over only when it keeps
+    explaining the frames better as the odometry moves both (FilterConfig's rival fields)."""
 
     def __init__(self, loc: CorrelationLocalizer, n_particles: int, rng: np.random.Generator,
                  cfg: FilterConfig = FilterConfig()) -> None:
         self.loc = loc
+        self.n, self.rng, self.cfg = n_particles, rng, cfg
         self.pf = ParticleFilter(n_particles, rng, cfg)
         self.frames = 0
-        self.suspect = 0  # consecutive frames on which the global best beat the cloud's window
+        self.rival: ParticleFilter | None = None
+        self.evidence = 0.0  # the rival's summed log-likelihood advantage over the cloud
+        self.rival_age = 0
 
     def start(self, obs: Observation, prior: np.ndarray | None) -> StepResult:
         query = self.loc.encode(obs.rgb, obs.depth, obs.K, obs.T)
@@ -97,38 +102,65 @@ class CorrelationFilter:
         self.pf.track_score(H.raw_score())
         return self._result(H, "global")
 
-    def step(self, obs: Observation, d: np.ndarray) -> StepResult:
-        self.pf.predict(d)
-        query = self.loc.encode(obs.rgb, obs.depth, obs.K, obs.T)
-        lo, hi, yaw, yaw_dev = self.pf.spread()
+    def _heatmap(self, pf: ParticleFilter, query: Any) -> tuple[Heatmap, str]:
+        """The heatmap around a cloud: a window, or the whole map when the cloud covers much of it."""
+        lo, hi, yaw, yaw_dev = pf.spread()
         lo, hi = lo - WINDOW_MARGIN_M, hi + WINDOW_MARGIN_M
         g = self.loc.frame.grid
         if self.loc.window_cells(lo, hi) > GLOBAL_WINDOW_SHARE * g.size_u * g.size_v:
-            H, search = self.loc.global_heatmap(query), "global"
-        else:
-            H = self.loc.window_heatmap(query, lo, hi, yaw, yaw_dev + math.radians(10))
-            search = "window"
+            return self.loc.global_heatmap(query), "global"
+        return self.loc.window_heatmap(query, lo, hi, yaw, yaw_dev + math.radians(10)), "window"
+
+    def step(self, obs: Observation, d: np.ndarray) -> StepResult:
+        cfg = self.cfg
+        self.pf.predict(d)
+        query = self.loc.encode(obs.rgb, obs.depth, obs.K, obs.T)
+        H, search = self._heatmap(self.pf, query)
         collapsed = self.pf.track_score(H.raw_score())
         self.pf.injected = 0
         self.frames += 1
-        cfg = self.pf.cfg
-        check = search != "global" and (self.suspect > 0 or (
-            cfg.global_check_every > 0 and self.frames % cfg.global_check_every == 0))
-        if collapsed or check:  # look everywhere: is some other place a much better match, frame after frame?
-            G = H if search == "global" else self.loc.global_heatmap(query)
-            beaten = G.raw_score() > H.raw_score() + cfg.global_gap
-            # a blank view matches badly everywhere (collapsed, not beaten); a look-alike view beats the cloud once
-            self.suspect = self.suspect + 1 if beaten else 0
-            if self.suspect >= cfg.global_confirm:
-                self.pf.inject(G)
-                H, search, self.suspect = G, "global", 0
+        if self.rival is not None:
+            won = self._test_rival(query, H, d)
+            if won is not None:
+                self.pf.adopt(self.rival, won[0].raw_score())
+                self.rival = None
+                return self._result(*won)
+        elif search != "global" and (collapsed or (cfg.global_check_every > 0
+                                                   and self.frames % cfg.global_check_every == 0)):
+            # look everywhere: is some other place a much better match? (a blank view matches badly
+            # everywhere: collapsed, not beaten)
+            G = self.loc.global_heatmap(query)
+            if G.raw_score() > H.raw_score() + cfg.global_gap:
+                self.rival = ParticleFilter(self.n, self.rng, cfg)
+                self.rival.init_from_heatmap(G)
+                self.rival.update(G)
+                self.evidence, self.rival_age = 0.0, 0
         self.pf.update(H)
         return self._result(H, search)
+
+    def _test_rival(self, query: Any, H: Heatmap, d: np.ndarray) -> tuple[Heatmap, str] | None:
+        """Move and weigh the rival beside the cloud; its heatmap and search when it has won."""
+        cfg, rival = self.cfg, self.rival
+        assert rival is not None
+        rival.predict(d)
+        Hr, search_r = self._heatmap(rival, query)
+        gain = rival.log_likelihood(Hr) - self.pf.log_likelihood(H)
+        self.evidence += float(np.clip(gain, -cfg.likelihood_floor, cfg.likelihood_floor))
+        rival.update(Hr)
+        self.rival_age += 1
+        if self.evidence >= cfg.switch_evidence:
+            return Hr, search_r
+        a, b = rival.estimate(), self.pf.estimate()
+        same_place = math.hypot(*(a[:2] - b[:2])) < 0.5 and abs(wrap_angle(a[2] - b[2])) < math.radians(30)
+        if self.evidence <= -cfg.switch_evidence or self.rival_age >= cfg.rival_frames or same_place:
+            self.rival = None
+        return None
 
     def _result(self, H: Heatmap, search: str) -> StepResult:
         return StepResult(self.pf.estimate(), self.pf.particles.copy(), self.pf.weights.copy(), H,
                           {"search": search, "raw_score": H.raw_score(), "injected": self.pf.injected,
-                           "score_fast": self.pf.score_fast, "score_slow": self.pf.score_slow})
+                           "score_fast": self.pf.score_fast, "score_slow": self.pf.score_slow,
+                           "rival_evidence": self.evidence if self.rival is not None else None})
 
 
 def free_cells(rnrmap: RNRMap) -> np.ndarray:

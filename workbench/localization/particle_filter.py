@@ -1,6 +1,7 @@
 """The particle filter over (x, y, yaw) fed by odometry and weighted by the localizer's heatmap, with
-AMCL's recovery: short- and long-term averages of the raw match score, and particles injected from the
-best cells of a global heatmap when the short-term average collapses (a kidnapped robot)."""
+AMCL's recovery: short- and long-term averages of the raw match score, and a global search when the
+short-term average collapses (a kidnapped robot); the place it finds becomes a rival cloud that must
+out-match the current one over several frames before it replaces it (see CorrelationFilter)."""
 
 from __future__ import annotations
 
@@ -41,14 +42,17 @@ class FilterConfig:
     alpha_slow: float = 0.05
     alpha_fast: float = 0.5
     recovery_drop: float = 5.0  # search globally when the fast average of the raw score falls this far below the slow one
-    inject_share: float = 0.5
     # A cloud that locked onto a look-alike place matches there about as well as it used to, so the
-    # averages do not collapse: every `global_check_every` frames the whole map is searched too, and a
-    # global best that beats the window's by `global_gap` logits on `global_confirm` consecutive frames
-    # also injects particles there.
+    # averages do not collapse: every `global_check_every` frames the whole map is searched too. A global
+    # best that beats the cloud's window by `global_gap` logits starts a rival cloud there; both are moved
+    # by the same odometry and weighed on every frame, and the rival replaces the cloud once its marginal
+    # likelihood has beaten the cloud's by `switch_evidence` logits in sum (each frame's difference clipped
+    # to `likelihood_floor`), or is dropped after `rival_frames` frames, or when the cloud wins by as much.
+    # A look-alike place matches one view well, and the views the odometry carries it to less well.
     global_check_every: int = 10
     global_gap: float = 3.0
-    global_confirm: int = 3  # ... on this many consecutive frames (one look-alike view must not move the cloud)
+    switch_evidence: float = 20.0
+    rival_frames: int = 20
     # The heatmap is now and then confidently wrong (a repeated wall, a blank view): its log-probabilities
     # are floored, so one bad frame cannot wipe out the right hypothesis. Tempering them (a power of 0.5)
     # was tried on a held-out training apartment and tracked worse (0.53 m against 0.19 m untempered).
@@ -136,6 +140,18 @@ class ParticleFilter:
             self.particles = self.particles[idx]
             self.weights = np.full(self.n, 1.0 / self.n)
 
+    def log_likelihood(self, H: Heatmap) -> float:
+        """log sum_i w_i exp(logit_i): how well the cloud as a whole explains this frame, comparable between
+        clouds (raw logits, not the softmax of their windows), before the update."""
+        lg = H.logits_at(self.particles)
+        return float(np.logaddexp.reduce(np.log(self.weights + 1e-300) + lg))
+
+    def adopt(self, other: "ParticleFilter", score: float) -> None:
+        """Take over another cloud (a rival that won), its particles and weights, and restart the averages."""
+        self.particles, self.weights = other.particles.copy(), other.weights.copy()
+        self.score_slow = self.score_fast = score
+        self.injected = self.n
+
     def track_score(self, score: float) -> bool:
         """Feed the raw match score; True when the short-term average has collapsed below the long-term one."""
         if self.score_slow is None:
@@ -144,15 +160,6 @@ class ParticleFilter:
         self.score_slow += self.cfg.alpha_slow * (score - self.score_slow)
         self.score_fast += self.cfg.alpha_fast * (score - self.score_fast)
         return self.score_fast < self.score_slow - self.cfg.recovery_drop
-
-    def inject(self, H: Heatmap) -> None:
-        """Replace the lowest-weight share of the particles by poses drawn from a global heatmap."""
-        k = int(self.n * self.cfg.inject_share)
-        worst = np.argsort(self.weights)[:k]
-        self.particles[worst] = H.sample(k, self.rng)
-        self.weights[:] = 1.0 / self.n
-        self.score_fast = self.score_slow  # one injection per collapse
-        self.injected = k
 
     def estimate(self) -> np.ndarray:
         return weighted_mean(self.particles, self.weights)

@@ -332,8 +332,13 @@ def _write_outputs(out: Path, replay: Replay, est: np.ndarray, dead: np.ndarray,
     with open(out / "errors.csv", "w", newline="") as f:
         w = csv.writer(f)
         w.writerow(["frame", "stamp_ns", "x", "y", "yaw_rad", "true_x", "true_y", "true_yaw_rad", "error_m", "error_deg",
-                    "step_ms", "search", "injected", "odom_x", "odom_y", "odom_yaw_rad"])
+                    "step_ms", "search", "injected", "rival_evidence", "odom_x", "odom_y", "odom_yaw_rad"])
         for k in range(len(est)):
             w.writerow([k, replay.stamps_ns[k], *(f"{v:.4f}" for v in est[k]), *(f"{v:.4f}" for v in replay.truth[k]),
                         f"{err_m[k]:.4f}", f"{err_deg[k]:.3f}", f"{step_ms[k]:.2f}", infos[k].get("search", ""),
-                        infos[k].get("injected", ""), *(f"{v:.4f}" for v in dead[k])])
+                        infos[k].get("injected", ""), _fmt(infos[k].get("rival_evidence")),
+                        *(f"{v:.4f}" for v in dead[k])])
+
+
+def _fmt(v: float | None) -> str:
+    return "" if v is None else f"{v:.2f}"
