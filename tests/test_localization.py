@@ -204,6 +204,11 @@ def test_heatmap_reads_probabilities_at_particles_inside_and_outside_a_window():
     assert at[1] == pytest.approx(0.5 * (lp[1, 2, 3] + lp[1, 3, 3]))
     assert at[2] < lp.min()  # outside the window: below everything inside
     assert np.allclose(H.best(), [12 * 0.25, 23 * 0.25, 0.0])
+    # raw logits compare across windows (the rival test): a sub-window reads the same values inside it
+    sub = Heatmap(logits[:, 1:, 2:], 11, 22, 35, 36, frame)
+    inside = np.array([[12 * 0.25, 23 * 0.25, 0.0], [11.5 * 0.25, 22.25 * 0.25, math.radians(355)]])
+    assert np.allclose(sub.logits_at(inside), H.logits_at(inside), atol=1e-5)
+    assert H.logits_at(inside[:1])[0] == pytest.approx(5.0)
 
 
 def test_kidnapping_cuts_to_a_far_frame_without_odometry():
