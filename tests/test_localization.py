@@ -138,12 +138,13 @@ class FakeLocalizer:
         return int(((hi[0] - lo[0]) / s + 3) * ((hi[1] - lo[1]) / s + 3))
 
 
-def test_the_filter_tracks_then_finds_a_kidnapped_robot_again():
-    errors = _kidnap_errors(FilterConfig())
+@pytest.mark.parametrize("recovery", ["inject", "rival"])
+def test_the_filter_tracks_then_finds_a_kidnapped_robot_again(recovery):
+    errors = _kidnap_errors(FilterConfig(recovery=recovery))
     assert errors[0] > 2.0 and frames_to_recover(np.array(errors), 0) <= 3
-    without_recovery = _kidnap_errors(FilterConfig(recovery_drop=math.inf, global_check_every=0))
+    without_recovery = _kidnap_errors(FilterConfig(recovery=recovery, recovery_drop=math.inf, global_check_every=0))
     assert min(without_recovery) > 2.0  # what recovery is for: the plain filter stays where it was
-    periodic_only = _kidnap_errors(FilterConfig(recovery_drop=math.inf, global_check_every=5))
+    periodic_only = _kidnap_errors(FilterConfig(recovery=recovery, recovery_drop=math.inf, global_check_every=5))
     assert frames_to_recover(np.array(periodic_only), 0) is not None  # the periodic global check finds it too
 
 
@@ -168,15 +169,22 @@ def _kidnap_errors(cfg) -> list[float]:
     return [np.hypot(*(pf.step(obs, np.zeros(3)).estimate[:2] - pose[:2])) for _ in range(12)]
 
 
-def test_a_look_alike_place_for_a_few_frames_does_not_take_the_cloud_away():
-    """The old recovery moved the cloud to wherever the global best out-matched it on 3 consecutive frames;
-    a rival must keep out-matching it where the odometry carries it. A look-alike view matches some other
-    place, and the next view another one (a mirrored corridor runs the other way)."""
+def test_a_rival_must_keep_out_matching_the_cloud_where_the_odometry_carries_it():
+    """Injecting moves the cloud to wherever the global best out-matched it on 3 consecutive frames; a
+    rival must keep out-matching it along the odometry. A look-alike view matches some other place, and
+    the next view another one (a mirrored corridor runs the other way)."""
+    errors, rivals = _look_alike_errors("rival")
+    assert max(errors) < 0.3
+    assert rivals >= 2  # it was considered, not missed
+    assert max(_look_alike_errors("inject")[0]) > 2.0  # the other recovery is taken away
+
+
+def _look_alike_errors(recovery: str) -> tuple[list[float], int]:
     from workbench.localization.methods import CorrelationFilter, Observation
 
     frame = MapFrame(-8.0, -8.0, GridConfig(64, 64, 0.25))
     loc = FakeLocalizer(frame)
-    pf = CorrelationFilter(loc, 300, np.random.default_rng(0), FilterConfig(global_check_every=1))
+    pf = CorrelationFilter(loc, 300, np.random.default_rng(0), FilterConfig(global_check_every=1, recovery=recovery))
     obs = Observation(None, None, None, np.eye(4))
     pose = np.array([-3.0, -2.0, 0.3])
     loc.where = tuple(pose)
@@ -189,8 +197,7 @@ def test_a_look_alike_place_for_a_few_frames_does_not_take_the_cloud_away():
         loc.decoy = [(4.0, 3.0, -2.0), (3.0, 4.0, 1.0), (5.0, -3.0, 2.5), (-4.0, 5.0, 0.0)][k - 5] if 5 <= k < 9 else None
         errors.append(np.hypot(*(pf.step(obs, step).estimate[:2] - pose[:2])))
         rivals += pf.rival is not None
-    assert max(errors) < 0.3
-    assert rivals >= 2  # it was considered, not missed
+    return errors, rivals
 
 
 def test_heatmap_reads_probabilities_at_particles_inside_and_outside_a_window():

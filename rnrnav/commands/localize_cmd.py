@@ -12,7 +12,7 @@ from rnrnav.output import print_result
 
 
 def register(sub: argparse._SubParsersAction) -> None:
-    from workbench.localization.method_names import DEFAULT_ODOM_NOISE, METHODS  # light: no torch at parse time
+    from workbench.localization.method_names import DEFAULT_ODOM_NOISE, METHODS, RECOVERIES  # light: no torch at parse time
 
     p = sub.add_parser("localize", help="replay a session against a map and score a localization method",
                        description="Replay a recorded session against a map: per frame a pose estimate (x, y, heading "
@@ -37,6 +37,9 @@ def register(sub: argparse._SubParsersAction) -> None:
                    help="start the filters at the true first pose, where odometry alone starts (tracking, not a "
                    "global search)")
     p.add_argument("--kidnap-at", type=float, metavar="T", help="teleport the robot once, T seconds into the run")
+    p.add_argument("--recovery", choices=RECOVERIES, default="inject",
+                   help="the filters, when another place matches much better: inject particles there after 3 "
+                   "frames, or test a rival cloud there over frames (better on apartments, worse in corridors)")
     p.add_argument("--angles", type=int, help="R, discrete headings (default: the localizer's, 36)")
     p.add_argument("--pose-source", default="auto", help="what the estimate is scored against")
     p.add_argument("--seed", type=int, default=0)
@@ -76,7 +79,7 @@ def run(args: argparse.Namespace) -> int:
                                 args.odom_noise, args.seed, tuple(args.start) if args.start else None, args.kidnap_at,
                                 args.angles, args.max_frames, args.pose_source, not args.no_rrd, args.force,
                                 progress=not args.json, rrd_path=args.rrd, connect=check_connect(args.connect),
-                                start_from_truth=args.start_from_truth))
+                                start_from_truth=args.start_from_truth, recovery=args.recovery))
 
     for warning in m.get("warnings", []):
         print(f"rnrnav: warning: {warning}", file=sys.stderr)

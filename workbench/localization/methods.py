@@ -78,8 +78,9 @@ class CorrelationArgmax:
 
 class CorrelationFilter:
     """RNR-Nav: the particle filter on the heatmap, searched in a window around the cloud while tracking.
-    A better match elsewhere on the map starts a rival cloud, which takes over only when it keeps
-    explaining the frames better as the odometry moves both (FilterConfig's rival fields)."""
+    A much better match elsewhere on the map, frame after frame, gets particles injected ("inject"), or
+    starts a rival cloud that takes over only when it keeps explaining the frames better as the odometry
+    moves both ("rival"; FilterConfig.recovery)."""
 
     def __init__(self, loc: CorrelationLocalizer, n_particles: int, rng: np.random.Generator,
                  cfg: FilterConfig = FilterConfig()) -> None:
@@ -87,6 +88,7 @@ class CorrelationFilter:
         self.n, self.rng, self.cfg = n_particles, rng, cfg
         self.pf = ParticleFilter(n_particles, rng, cfg)
         self.frames = 0
+        self.suspect = 0  # "inject": consecutive frames on which the global best beat the cloud's window
         self.rival: ParticleFilter | None = None
         self.evidence = 0.0  # the rival's summed log-likelihood advantage over the cloud
         self.rival_age = 0
@@ -125,16 +127,24 @@ class CorrelationFilter:
                 self.pf.adopt(self.rival, won[0].raw_score())
                 self.rival = None
                 return self._result(*won)
-        elif search != "global" and (collapsed or (cfg.global_check_every > 0
-                                                   and self.frames % cfg.global_check_every == 0)):
-            # look everywhere: is some other place a much better match? (a blank view matches badly
-            # everywhere: collapsed, not beaten)
-            G = self.loc.global_heatmap(query)
-            if G.raw_score() > H.raw_score() + cfg.global_gap:
-                self.rival = ParticleFilter(self.n, self.rng, cfg)
-                self.rival.init_from_heatmap(G)
-                self.rival.update(G)
-                self.evidence, self.rival_age = 0.0, 0
+        else:
+            periodic = cfg.global_check_every > 0 and self.frames % cfg.global_check_every == 0
+            check = search != "global" and (self.suspect > 0 or periodic)
+            if collapsed or check:  # look everywhere: is some other place a much better match?
+                G = H if search == "global" else self.loc.global_heatmap(query)
+                # a blank view matches badly everywhere (collapsed, not beaten)
+                beaten = G.raw_score() > H.raw_score() + cfg.global_gap
+                if cfg.recovery == "rival":
+                    if beaten and search != "global":
+                        self.rival = ParticleFilter(self.n, self.rng, cfg)
+                        self.rival.init_from_heatmap(G)
+                        self.rival.update(G)
+                        self.evidence, self.rival_age = 0.0, 0
+                else:  # one look-alike view beats the cloud once: ask for it on consecutive frames
+                    self.suspect = self.suspect + 1 if beaten else 0
+                    if self.suspect >= cfg.global_confirm:
+                        self.pf.inject(G)
+                        H, search, self.suspect = G, "global", 0
         self.pf.update(H)
         return self._result(H, search)
 

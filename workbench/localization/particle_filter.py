@@ -1,7 +1,7 @@
 """The particle filter over (x, y, yaw) fed by odometry and weighted by the localizer's heatmap, with
 AMCL's recovery: short- and long-term averages of the raw match score, and a global search when the
-short-term average collapses (a kidnapped robot); the place it finds becomes a rival cloud that must
-out-match the current one over several frames before it replaces it (see CorrelationFilter)."""
+short-term average collapses (a kidnapped robot); the place it finds gets particles injected, or becomes
+a rival cloud that must out-match the current one over several frames (FilterConfig.recovery)."""
 
 from __future__ import annotations
 
@@ -43,14 +43,21 @@ class FilterConfig:
     alpha_fast: float = 0.5
     recovery_drop: float = 5.0  # search globally when the fast average of the raw score falls this far below the slow one
     # A cloud that locked onto a look-alike place matches there about as well as it used to, so the
-    # averages do not collapse: every `global_check_every` frames the whole map is searched too. A global
-    # best that beats the cloud's window by `global_gap` logits starts a rival cloud there; both are moved
-    # by the same odometry and weighed on every frame, and the rival replaces the cloud once its marginal
-    # likelihood has beaten the cloud's by `switch_evidence` logits in sum (each frame's difference clipped
-    # to `likelihood_floor`), or is dropped after `rival_frames` frames, or when the cloud wins by as much.
-    # A look-alike place matches one view well, and the views the odometry carries it to less well.
+    # averages do not collapse: every `global_check_every` frames the whole map is searched too. What a
+    # global best that beats the cloud's window by `global_gap` logits does depends on `recovery`:
+    # - "inject" (the default): on `global_confirm` consecutive frames, the lowest-weight `inject_share`
+    #   of the particles are drawn from the global heatmap;
+    # - "rival": it starts a rival cloud there; both are moved by the same odometry and weighed on every
+    #   frame, and the rival replaces the cloud once its marginal likelihood has beaten the cloud's by
+    #   `switch_evidence` logits in sum (each frame's difference clipped to `likelihood_floor`), or is
+    #   dropped after `rival_frames` frames, or when the cloud wins by as much. Better on held-out
+    #   apartments, worse in the long corridor, where a look-alike stretch out-matches the right place
+    #   frame after frame (docs/results/localization.md).
+    recovery: str = "inject"
     global_check_every: int = 10
     global_gap: float = 3.0
+    global_confirm: int = 3
+    inject_share: float = 0.5
     switch_evidence: float = 20.0
     rival_frames: int = 20
     # The heatmap is now and then confidently wrong (a repeated wall, a blank view): its log-probabilities
@@ -160,6 +167,15 @@ class ParticleFilter:
         self.score_slow += self.cfg.alpha_slow * (score - self.score_slow)
         self.score_fast += self.cfg.alpha_fast * (score - self.score_fast)
         return self.score_fast < self.score_slow - self.cfg.recovery_drop
+
+    def inject(self, H: Heatmap) -> None:
+        """Replace the lowest-weight share of the particles by poses drawn from a global heatmap."""
+        k = int(self.n * self.cfg.inject_share)
+        worst = np.argsort(self.weights)[:k]
+        self.particles[worst] = H.sample(k, self.rng)
+        self.weights[:] = 1.0 / self.n
+        self.score_fast = self.score_slow  # one injection per collapse
+        self.injected = k
 
     def estimate(self) -> np.ndarray:
         return weighted_mean(self.particles, self.weights)

@@ -30,7 +30,7 @@ from workbench.localization.localizer import CorrelationLocalizer
 from workbench.localization.method_names import DEFAULT_ODOM_NOISE, ENCODER_OF, GLOBAL_START, METHODS
 from workbench.localization.methods import (CorrelationArgmax, CorrelationFilter, LocNeRF,
                                             Observation, OdometryOnly, RenderOptimization, free_area_m2)
-from workbench.localization.particle_filter import particle_count
+from workbench.localization.particle_filter import FilterConfig, particle_count
 from workbench.truth_frame import ground_truth_to_map
 from workbench.provenance import checkpoint_identity, machine
 from workbench.localization.pose2d import between, compose, planar_pose, wrap_angle
@@ -67,6 +67,7 @@ class LocalizeConfig:
     rrd_path: Path | None = None  # None: RUN/localize.rrd
     connect: str | None = None  # also stream to the Rerun viewer at this address
     start_from_truth: bool = False  # start at the true first pose (as odometry alone does), not a global search
+    recovery: str = "inject"  # the filters' answer to a better match elsewhere (FilterConfig.recovery)
 
 
 @dataclass
@@ -198,7 +199,9 @@ def make_method(config: LocalizeConfig, rnrmap: RNRMap, encoder: Any, rng: np.ra
     if manifest.get("encoder", {}).get("model_sha256") != rnrmap.info.get("model_sha256"):
         raise UserInputError(loc_dir, f"reads the codes of another encoder than the one that built {config.map}")
     loc = CorrelationLocalizer(encoder, net, rnrmap, config.angles)
-    return CorrelationArgmax(loc) if not m.endswith("-pf") else CorrelationFilter(loc, n, rng)
+    if not m.endswith("-pf"):
+        return CorrelationArgmax(loc)
+    return CorrelationFilter(loc, n, rng, FilterConfig(recovery=config.recovery))
 
 
 def used_checkpoints(config: LocalizeConfig, described: dict[str, Any]) -> list[str]:
@@ -289,6 +292,7 @@ def _localize(config: LocalizeConfig) -> dict[str, Any]:
         "step_ms_median": round(float(np.median(tracking)), 2), "step_ms_p95": round(float(np.percentile(tracking, 95)), 2),
         "odometry": replay.odometry, "every": config.every, "seed": config.seed, "angles": config.angles or None,
         "start": "given" if config.start is not None else ("global" if global_start else "ground truth"),
+        "recovery": config.recovery if config.method.endswith("-pf") else None,
         "encoder": described["encoder"], "variant": described["variant"],
         "checkpoints": [checkpoint_identity(d) for d in used_checkpoints(config, described)], "machine": machine(),
         "odometry_baseline": {"e_dist_m": round(float(dead_m.mean()), 4), "e_ori_deg": round(float(dead_deg.mean()), 3),
