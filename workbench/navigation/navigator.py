@@ -88,20 +88,69 @@ class NavigationConfig:
     max_steps: int = MAX_STEPS
 
 
+class GoalPursuit:
+    """Where the robot drives, and, with a GoalConfirmation, what it does on arriving there: turn to the
+    goal's heading, compare its view with the goal image, take the goal's pose from a matching view (once),
+    or drive on to the heatmap's next-best place (and stop after the last)."""
+
+    def __init__(self, grid: OccupancyGrid, goal_camera: np.ndarray, offset: np.ndarray, config: PlannerConfig,
+                 confirm: GoalConfirmation | None) -> None:
+        self.grid, self.offset, self.config, self.confirm = grid, offset, config, confirm
+        self.alternatives = list(confirm.alternatives) if confirm is not None else []
+        self.visits, self.align_turns = 1, 0
+        self.confirmed: bool | None = None  # None: not checked; False: no place matched the goal image
+        self.refined = False  # the goal was taken from the goal's own view
+        self._aim(goal_camera)
+
+    def _aim(self, goal_camera: np.ndarray) -> None:
+        self.goal_camera = np.asarray(goal_camera, float)
+        self.goal_base = base_of(self.goal_camera, self.offset)
+        self.planner = Planner(self.grid, self.goal_base[:2], self.config)
+
+    def action(self, est: np.ndarray, base: np.ndarray, jumped: bool, obs: RobotObservation
+               ) -> tuple[Action, bool, bool]:
+        """The next action, whether the goal is reachable, and whether the robot took a new goal (a new path)."""
+        action, reachable = self.planner.action(base, jumped)
+        switched = False
+        # arrived, with the goal to confirm (or the next place cannot be reached): is this the goal?
+        while self.confirm is not None and action is Action.STOP and (reachable or (switched and self.alternatives)):
+            if self.refined and not reachable:  # the goal its own view gave lies out of reach: stop here
+                break
+            if reachable:
+                turn = float(wrap_angle(self.goal_base[2] - base[2]))
+                if abs(turn) > ALIGN_RAD and self.align_turns < MAX_ALIGN_TURNS:
+                    self.align_turns += 1
+                    return (Action.TURN_LEFT if turn > 0 else Action.TURN_RIGHT), reachable, switched
+                if self.refined:  # arrived where the goal image's own view put the goal
+                    break
+                matched, rel = self.confirm.matcher.check(obs.rgb, obs.depth_mm)
+                if rel is not None:  # the goal's own view: take the goal from it, once
+                    self.confirmed, self.refined = True, True
+                    self._aim(compose(est, rel))
+                    switched = True
+                    action, reachable = self.planner.action(base, False)
+                    continue
+                if matched:  # the same view, but no pose from it: stop here
+                    self.confirmed = True
+                    break
+            if not self.alternatives:
+                self.confirmed = False
+                break
+            self._aim(self.alternatives.pop(0))  # the heatmap's next-best place
+            self.visits, self.align_turns, switched = self.visits + 1, 0, True
+            action, reachable = self.planner.action(base, False)
+        return action, reachable, switched
+
+
 def navigate(robot: Robot, tracker: Tracker, grid: OccupancyGrid, goal_camera: np.ndarray, goal_score: float,
              config: NavigationConfig = NavigationConfig(), prior: np.ndarray | None = None,
              on_step: Callable[[Step], bool] | None = None, confirm: GoalConfirmation | None = None) -> Episode:
     """Drive to the goal (the goal image's camera pose as localized on the map). `prior` is a start pose for
     methods that need one (odometry alone); `on_step` sees every step and may end the episode (False).
-    With `confirm`, arriving is not enough: the robot turns to the goal's heading and stops only where its
-    view matches the goal image, else it drives to the next alternative (and stops after the last)."""
+    With `confirm`, arriving is not enough (GoalPursuit)."""
     mount = robot.camera_mount()
     offset = camera_offset(mount)
-    goal_camera = np.asarray(goal_camera, float)
-    goal_base = base_of(goal_camera, offset)
-    alternatives = list(confirm.alternatives) if confirm is not None else []
-    visits, align_turns, confirmed, refined = 1, 0, None, False
-    planner = Planner(grid, goal_base[:2], config.planner)
+    pursuit = GoalPursuit(grid, goal_camera, offset, config.planner, confirm)
     odom_cam = planar_pose(robot.act(Action.STOP).T_odom_base @ mount)  # STOP does not move: the odometry now
     obs = robot.observe()
     t0 = time.perf_counter()
@@ -115,40 +164,9 @@ def navigate(robot: Robot, tracker: Tracker, grid: OccupancyGrid, goal_camera: n
         est = np.asarray(res.estimate, float)
         base = base_of(est, offset)
         jumped = predicted is not None and float(np.hypot(*(est[:2] - predicted[:2]))) > config.planner.replan_jump_m
-        before = planner.replans
-        action, reachable = planner.action(base, jumped)
-        switched = False
-        # arrived, with the goal to confirm (or the next place cannot be reached): is this the goal?
-        while confirm is not None and action is Action.STOP and (reachable or (switched and alternatives)):
-            if refined and not reachable:  # the goal its own view gave lies out of reach: stop here
-                break
-            if reachable:
-                turn = float(wrap_angle(goal_base[2] - base[2]))
-                if abs(turn) > ALIGN_RAD and align_turns < MAX_ALIGN_TURNS:
-                    action, align_turns = (Action.TURN_LEFT if turn > 0 else Action.TURN_RIGHT), align_turns + 1
-                    break
-                if refined:  # arrived where the goal image's own view put the goal
-                    break
-                matched, rel = confirm.matcher.check(obs.rgb, obs.depth_mm)
-                if rel is not None:  # the goal's own view: take the goal from it, once
-                    confirmed, refined = True, True
-                    goal_camera = compose(est, rel)
-                    goal_base = base_of(goal_camera, offset)
-                    planner = Planner(grid, goal_base[:2], config.planner)
-                    switched = True
-                    action, reachable = planner.action(base, False)
-                    continue
-                if matched:  # the same view, but no pose from it: stop here
-                    confirmed = True
-                    break
-            if not alternatives:
-                confirmed = False
-                break
-            goal_camera = np.asarray(alternatives.pop(0), float)  # the heatmap's next-best place
-            goal_base = base_of(goal_camera, offset)
-            planner = Planner(grid, goal_base[:2], config.planner)
-            visits, align_turns, switched = visits + 1, 0, True
-            action, reachable = planner.action(base, False)
+        before = pursuit.planner.replans
+        action, reachable, switched = pursuit.action(est, base, jumped, obs)
+        planner = pursuit.planner
         replanned = switched or planner.replans > before
         new_path = planner.path.copy() if replanned and planner.path is not None else None
         if new_path is not None:
@@ -172,5 +190,5 @@ def navigate(robot: Robot, tracker: Tracker, grid: OccupancyGrid, goal_camera: n
         if on_step is not None and on_step(step) is False:
             outcome = "interrupted"
             break
-    return Episode(goal_camera, goal_base, float(goal_score), steps, outcome, paths, visits, confirmed)
-
+    return Episode(pursuit.goal_camera, pursuit.goal_base, float(goal_score), steps, outcome, paths, pursuit.visits,
+                   pursuit.confirmed)
