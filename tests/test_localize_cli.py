@@ -71,6 +71,13 @@ def test_the_shipped_filter_finds_the_robot_from_a_global_start_and_tracks_it(ja
     pf = results["rnrmap++-pf"]
     assert pf["start"] == "global" and pf["rr"] >= 0.9 and pf["e_dist_m"] < 0.4, pf
     assert pf["e_dist_m"] <= results["rnrmap++"]["e_dist_m"]
+    assert pf["recovery"] == "inject" and results["rnrmap++"]["recovery"] is None
+    # the other recovery finds and tracks it as well
+    code, out, err = cli("localize", jackal["session"], "--map", jackal["rnrmap++"], "--recovery", "rival",
+                         "--out", tmp_path / "rival", "--every", "3", "--no-rrd", "--json")
+    assert code == 0, err
+    rival = json.loads(out)
+    assert rival["recovery"] == "rival" and rival["rr"] >= 0.9 and rival["e_dist_m"] < 0.4, rival
 
 
 def test_localize_table_writes_the_table_ii_analog(jackal, cli, tmp_path):
