@@ -179,6 +179,11 @@ def test_a_rival_must_keep_out_matching_the_cloud_where_the_odometry_carries_it(
     assert max(_look_alike_errors("inject")[0]) > 2.0  # the other recovery is taken away
 
 
+def test_an_unknown_recovery_is_refused():
+    with pytest.raises(ValueError, match="rival"):
+        FilterConfig(recovery="rivals")
+
+
 def _look_alike_errors(recovery: str) -> tuple[list[float], int]:
     from workbench.localization.methods import CorrelationFilter, Observation
 

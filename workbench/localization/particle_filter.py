@@ -11,6 +11,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from workbench.localization.heatmap import Heatmap
+from workbench.localization.method_names import RECOVERIES
 from workbench.localization.pose2d import wrap_angle
 
 MAX_PARTICLES = 500  # the paper's
@@ -64,6 +65,10 @@ class FilterConfig:
     # are floored, so one bad frame cannot wipe out the right hypothesis. Tempering them (a power of 0.5)
     # was tried on a held-out training apartment and tracked worse (0.53 m against 0.19 m untempered).
     likelihood_floor: float = 12.0  # no particle falls more than this below the best one
+
+    def __post_init__(self) -> None:
+        if self.recovery not in RECOVERIES:  # a misspelt one would silently run "inject"
+            raise ValueError(f"recovery {self.recovery!r} is not one of {RECOVERIES}")
 
 
 def particle_count(free_area_m2: float, cfg: FilterConfig = FilterConfig()) -> int:
