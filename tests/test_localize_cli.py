@@ -201,10 +201,27 @@ def test_train_localizer_on_a_survey_and_another_drive_of_the_same_world(jackal,
         assert np.abs(drive_cells - c).max(1).min() < 1e-4
     apart = [np.abs(survey_cells - c).max(1).min() > 0.5 for c in scene.truth_cells.numpy()]
     assert np.mean(apart) > 0.5
+    # the same pair in a world turned about the vertical: the drive's places and headings, turned
+    from workbench.localization.pose2d import planar_pose
+
+    yaw = 0.6
+    turned = prepare_scene(encoder, Path(pair), 3, 1000, np.random.default_rng(0), turn=yaw)
+    assert turned.name == "survey+drive@34deg" and len(turned.truth_cells) > 10
+    c, s = math.cos(yaw), math.sin(yaw)
+    drive_xy = drive.T[:, :2, 3].double() @ torch.tensor([[c, s], [-s, c]], dtype=torch.float64)
+    drive_turned = turned.frame.cell_coords(drive_xy).numpy()
+    drive_yaw = np.array([planar_pose(T.double().numpy())[2] for T in drive.T]) + yaw
+    for cell, heading in zip(turned.truth_cells.numpy(), turned.truth_yaw.numpy()):
+        k = int(np.abs(drive_turned - cell).max(1).argmin())
+        assert np.abs(drive_turned[k] - cell).max() < 1e-3
+        assert abs(math.remainder(float(heading) - drive_yaw[k], 2 * math.pi)) < 1e-3
+    assert abs(float(turned.N.sum() / scene.N.sum()) - 1) < 0.05  # the survey's evidence, binned at another angle
     code, o, err = cli("train", "localizer", "--encoder", "workbench/checkpoints/rnrmappp", "--sessions", pair,
                        jackal["session"], "--out", tmp_path / "p", "--batch", "1", "--angles", "8", "--steps", "1",
-                       "--json")
+                       "--rotations", "1", "--json")
     assert code == 0, err
+    names = json.loads((tmp_path / "p" / "localizer.json").read_text())["meta"]["sessions"]
+    assert len(names) == 4 and sum("deg" in n for n in names) == 2
     other = tmp_path / "other.mcap"
     record_simulation(SimConfig("apartment:3", "random", 1.0, 0, 160, 120), other)
     err = _one_line_error(cli, "train", "localizer", "--encoder", "workbench/checkpoints/rnrmappp", "--sessions",

@@ -56,6 +56,9 @@ def register(sub: argparse._SubParsersAction) -> None:
     loc.add_argument("--threads", type=int, default=0, help="torch threads (0: default)")
     loc.add_argument("--crop", type=int, default=48, help="key window side in cells (128 or more: whole maps)")
     loc.add_argument("--init", type=Path, help="start from this localizer checkpoint (same encoder)")
+    loc.add_argument("--rotations", type=int, default=0,
+                     help="also train each session as this many copies turned by random angles about the vertical "
+                     "(a map from recovered poses meets the grid at any angle)")
     loc.add_argument("--json", action="store_true", help="print the result as JSON")
     loc.set_defaults(run=run_localizer)
 
@@ -66,7 +69,7 @@ def run_localizer(args: argparse.Namespace) -> int:
     result = train_localizer(LocalizerTrainConfig(tuple(args.sessions), args.encoder, args.out, args.steps, args.lr,
                                                   args.batch, args.every, angles=args.angles, seed=args.seed,
                                                   threads=args.threads, progress=not args.json, crop=args.crop,
-                                                  init=args.init))
+                                                  init=args.init, rotations=args.rotations))
     print_result(args.json, result, lambda: (
         f"trained the localizer to step {result['steps']} in {result['wall_s']:.0f} s (from step "
         f"{result['resumed_from']}); last 50 steps: loss {result['final']['loss']}, argmax error "

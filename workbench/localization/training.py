@@ -93,6 +93,10 @@ class LocalizerTrainConfig:
     progress: bool = False
     crop: int = CROP  # key window side in cells; the map's size or more trains on whole maps, as localize runs
     init: Path | None = None  # a localizer checkpoint to start from (fine-tuning)
+    # Every simulated apartment is built on the grid's axes, a map from recovered poses lies at whatever angle
+    # the survey started (docs/poses.md: 7 deg off in the lab): each session is also trained as this many
+    # copies turned about the vertical by random angles, so the walls meet the grid at every angle.
+    rotations: int = 0
 
 
 @dataclass
@@ -109,10 +113,21 @@ class TrainingScene:
     truth_yaw: torch.Tensor  # (Q,)
 
 
+def turned(T: torch.Tensor, yaw: float) -> torch.Tensor:
+    """Poses (..., 4, 4) with their world turned by `yaw` about the vertical through its origin."""
+    c, s = math.cos(yaw), math.sin(yaw)
+    Rz = torch.eye(4, dtype=T.dtype)
+    Rz[0, 0], Rz[0, 1], Rz[1, 0], Rz[1, 1] = c, -s, s, c
+    return Rz @ T
+
+
 @torch.no_grad()
-def prepare_scene(model: RNRMapModel, spec: Path, every: int, max_queries: int, rng: np.random.Generator) -> TrainingScene:
+def prepare_scene(model: RNRMapModel, spec: Path, every: int, max_queries: int, rng: np.random.Generator,
+                  turn: float = 0.0) -> TrainingScene:
+    """`turn` (rad) turns the world of both drives (the key map's and the queries') about the vertical."""
     path, query_path = split_pair(spec)
     scene = load_scene(path, every=every)
+    scene.T = turned(scene.T, turn)
     n = scene.rgb.shape[0]
     rgb = scene.rgb.float() / 255.0
     keys = np.arange(0, n, KEY_EVERY)
@@ -127,6 +142,7 @@ def prepare_scene(model: RNRMapModel, spec: Path, every: int, max_queries: int, 
         queries, candidates = scene, np.setdiff1d(np.arange(n), keys)
     else:
         queries = load_scene(query_path, every=every)
+        queries.T = turned(queries.T, turn)
         candidates = np.arange(queries.rgb.shape[0])
     q_rgb = queries.rgb.float() / 255.0
     w = SEEN_WITHIN_CELLS
@@ -147,6 +163,7 @@ def prepare_scene(model: RNRMapModel, spec: Path, every: int, max_queries: int, 
         raise UserInputError(query_path or path, "no query frame lies inside its key map, within 1 m of what the "
                              "key map saw (do the two drives cover the same place?)")
     name = Path(path).stem if query_path is None else f"{Path(path).stem}+{Path(query_path).stem}"
+    name += f"@{math.degrees(turn):.0f}deg" if turn else ""
     return TrainingScene(name, normalized(S, N), N, frame, torch.stack(Mq), torch.stack(Nq),
                          torch.stack(cells).float(), torch.tensor(yaws, dtype=torch.float32))
 
@@ -200,8 +217,12 @@ def train_localizer(config: LocalizerTrainConfig) -> dict[str, Any]:
     encoder, manifest = load_checkpoint(config.encoder)
     for p in encoder.parameters():
         p.requires_grad_(False)
-    scenes = [prepare_scene(encoder, Path(s), config.every, config.max_queries, rng)
-              for s in progress(config.sessions, len(config.sessions), "encode sessions", config.progress)]
+    if config.rotations < 0:
+        raise UserInputError(None, "--rotations must be 0 or more")
+    specs = [(Path(s), 0.0) for s in config.sessions]
+    specs += [(Path(s), float(rng.uniform(0, 2 * math.pi))) for _ in range(config.rotations) for s in config.sessions]
+    scenes = [prepare_scene(encoder, s, config.every, config.max_queries, rng, turn)
+              for s, turn in progress(specs, len(specs), "encode sessions", config.progress)]
     lcfg = LocalizerConfig(latent_dim=encoder.config.latent_dim, angles=config.angles)
     net = LocalizerNet(lcfg)
     if config.init is not None:
@@ -255,7 +276,8 @@ def train_localizer(config: LocalizerTrainConfig) -> dict[str, Any]:
     final = {k: round(float(np.mean([w[k] for w in tail])), 4) for k in tail[0]}
     save_localizer(net, out, enc, {"steps": config.steps, "sessions": [scene.name for scene in scenes],
                                    "final": final, "crop_cells": config.crop, "every": config.every,
-                                   "init": str(config.init) if config.init else None})
+                                   "init": str(config.init) if config.init else None,
+                                   "rotations": config.rotations})
     return {"out": str(out), "steps": config.steps, "resumed_from": start, "final": final,
             "wall_s": round(time.perf_counter() - t0, 1)}
 
