@@ -2,6 +2,7 @@
 (not a test; what `--goal-check confirm`'s settings were chosen on).
 
     .venv/bin/python benchmarks/goal_views.py [--worlds apartment:31,...] [--work DIR] [--json OUT.json]
+                                              [--localizer CKPT]
 
 For each held-out apartment (31-36 by default, none of them trained on): a 60 s survey at 160 x 120, mapped
 from every 10th frame with ground-truth poses (kept in --work and reused), and goal-like views: every poster's
@@ -80,10 +81,11 @@ def main() -> None:
     ap.add_argument("--worlds", default=",".join(f"apartment:{k}" for k in range(31, 37)))
     ap.add_argument("--work", type=Path, default=Path("runs/goal_views"))
     ap.add_argument("--json", type=Path)
+    ap.add_argument("--localizer", type=Path, help="rnrmap++ localizer checkpoint (default: the shipped one)")
     args = ap.parse_args()
     args.work.mkdir(parents=True, exist_ok=True)
     encoder, _ = load_checkpoint(shipped("rnrmap++"))
-    net, _ = load_localizer(shipped_localizer("rnrmap++"))
+    net, _ = load_localizer(args.localizer or shipped_localizer("rnrmap++"))
     best, top, near, other = [], [], [], []
     for name in args.worlds.split(","):
         world = make_world(name)
