@@ -24,6 +24,7 @@ import torch.nn.functional as F
 
 from recorders.errors import UserInputError
 from recorders.progress import progress
+from recorders.sim.jackal import planar_matrix
 from workbench.localization.checkpoint import save_localizer
 from workbench.localization.correlation import KeySpectrum
 from workbench.localization.network import LocalizerConfig, LocalizerNet
@@ -115,10 +116,7 @@ class TrainingScene:
 
 def turned(T: torch.Tensor, yaw: float) -> torch.Tensor:
     """Poses (..., 4, 4) with their world turned by `yaw` about the vertical through its origin."""
-    c, s = math.cos(yaw), math.sin(yaw)
-    Rz = torch.eye(4, dtype=T.dtype)
-    Rz[0, 0], Rz[0, 1], Rz[1, 0], Rz[1, 1] = c, -s, s, c
-    return Rz @ T
+    return torch.from_numpy(planar_matrix(0.0, 0.0, yaw)).to(T.dtype) @ T
 
 
 @torch.no_grad()
