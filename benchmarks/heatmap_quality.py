@@ -2,11 +2,14 @@
 frame of a drive, the global heatmap on a map of the same world, scored at the frame's true pose.
 
     .venv/bin/python benchmarks/heatmap_quality.py DRIVE.mcap:MAP.rnrmap ... [--localizer CKPT] [--every 30]
-                                                   [--json OUT.json]
+                                                   [--depth-weight W] [--json OUT.json]
 
 A filter's run is chaotic (one frame's look-alike can send it elsewhere for good, and the same run differs
 with the seed or the torch thread count), so two localizers compared by their filters' RR need many runs;
-these figures are deterministic. Reported per drive and in all:
+these figures are deterministic. With --depth-weight W, the heatmap's 5,000 best placements are first
+re-scored with the frame's depth scan on the map's occupancy, as the filter's weights combine them
+(FilterConfig.depth_weight): log softmax(H) + W x the scan's mean log-likelihood per point (the
+log-probabilities are then not reported: the rest of the heatmap is not scored). Reported per drive and in all:
 - the argmax within 0.5 m of the truth, and one of the 5 best distinct places (0.5 m apart) within 0.5 m;
 - the mean log-probability of the true pose under softmax(H / T) for T = 0.5, 1, 2: what the filter's
   weights read (higher is better; a uniform heatmap scores -log(U V R)). T = 1 best means the heatmap is
@@ -26,28 +29,49 @@ import numpy as np
 REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO))
 
+from workbench.localization.depth_scan import SIGMA_M, DepthScan  # noqa: E402
 from workbench.localization.checkpoint import load_localizer, shipped_localizer  # noqa: E402
 from workbench.localization.localizer import CorrelationLocalizer  # noqa: E402
 from workbench.localization.replay import LocalizeConfig, load_resources, read_replay  # noqa: E402
 
 TEMPERATURES = (0.5, 1.0, 2.0)
 NEAR_M = 0.5
+DEPTH_TOP = 5000  # with --depth-weight: the heatmap's best placements the depth scan re-scores
 
 
-def score_drive(drive: Path, map_path: Path, localizer: Path | None, every: int) -> list[dict[str, float]]:
+def with_depth(H, scan: DepthScan, obs, weight: float, top: int = DEPTH_TOP):
+    """H with logits log softmax(H) + weight x the depth scan's mean log-likelihood at the heatmap's `top` best
+    placements, and -inf elsewhere (the scan of every placement would cost seconds a frame)."""
+    import torch
+
+    lp = H.log_probs()
+    flat = lp.reshape(-1)
+    idx = np.argpartition(-flat, top - 1)[:top]
+    a, rest = np.divmod(idx, lp.shape[1] * lp.shape[2])
+    i, j = np.divmod(rest, lp.shape[2])
+    combined = np.full(flat.shape, -np.inf, np.float32)
+    combined[idx] = flat[idx] + weight * scan.log_likelihood(scan.points(obs), H.pose_of(i, j, a))
+    return dataclasses.replace(H, logits=torch.from_numpy(combined.reshape(lp.shape)))
+
+
+def score_drive(drive: Path, map_path: Path, localizer: Path | None, every: int,
+                depth_weight: float = 0.0, unseen_m: float | None = SIGMA_M) -> list[dict[str, float]]:
     cfg = LocalizeConfig(drive, map_path, Path("unused"), every=every)
     rnrmap, gravity, encoder, described = load_resources(cfg)
     replay = read_replay(cfg, gravity, rnrmap)
     net, _ = load_localizer(localizer or shipped_localizer(described["variant"]))
     loc = CorrelationLocalizer(encoder, net, rnrmap)
+    scan = DepthScan(rnrmap, unseen_m=unseen_m) if depth_weight > 0 else None
     rows = []
     for obs, truth in zip(replay.observations, replay.truth):
         H = loc.global_heatmap(loc.encode(obs.rgb, obs.depth, obs.K, obs.T))
+        if scan is not None:
+            H = with_depth(H, scan, obs, depth_weight)
         row = {"uniform": -float(np.log(H.logits.numel())),
                "argmax_m": float(np.hypot(*(H.best()[:2] - truth[:2])))}
         places = H.distinct_best(5, NEAR_M)
         row["top5_m"] = float(np.hypot(places[:, 0] - truth[0], places[:, 1] - truth[1]).min())
-        for t in TEMPERATURES:
+        for t in TEMPERATURES if scan is None else ():
             row[f"log_prob_T{t}"] = float(dataclasses.replace(H, logits=H.logits / t).log_prob_at(truth[None])[0])
         rows.append(row)
     return rows
@@ -59,7 +83,7 @@ def summary(rows: list[dict[str, float]]) -> dict[str, float]:
            "one_of_5_within_0.5m": round(float(np.mean([r["top5_m"] < NEAR_M for r in rows])), 3),
            "median_argmax_error_m": round(float(np.median([r["argmax_m"] for r in rows])), 3),
            "uniform_log_prob": round(float(np.mean([r["uniform"] for r in rows])), 3)}
-    for t in TEMPERATURES:
+    for t in TEMPERATURES if f"log_prob_T{TEMPERATURES[0]}" in rows[0] else ():
         out[f"mean_log_prob_T{t}"] = round(float(np.mean([r[f"log_prob_T{t}"] for r in rows])), 3)
     return out
 
@@ -69,16 +93,23 @@ def main() -> None:
     ap.add_argument("pairs", nargs="+", help="DRIVE.mcap:MAP.rnrmap (a drive with ground truth, a map of its world)")
     ap.add_argument("--localizer", type=Path, help="localizer checkpoint (default: the shipped one of the map's encoder)")
     ap.add_argument("--every", type=int, default=30, help="score every n-th frame")
+    ap.add_argument("--depth-weight", type=float, default=0.0, help="combine with the depth scan (0: the heatmap alone)")
+    ap.add_argument("--unseen-m", type=float, default=SIGMA_M,
+                    help="a point in a cell the survey never saw scores as one this far from a wall; negative: by its "
+                    "distance, as in a seen cell")
     ap.add_argument("--json", type=Path)
     args = ap.parse_args()
     per_drive, every_row = {}, []
     for pair in args.pairs:
         drive, _, map_path = pair.rpartition(":")
-        rows = score_drive(Path(drive), Path(map_path), args.localizer, args.every)
+        rows = score_drive(Path(drive), Path(map_path), args.localizer, args.every, args.depth_weight,
+                           None if args.unseen_m < 0 else args.unseen_m)
         per_drive[pair] = summary(rows)
         every_row += rows
         print(pair, json.dumps(per_drive[pair]), flush=True)
-    result = {"localizer": str(args.localizer or "shipped"), "every": args.every, "all": summary(every_row),
+    result = {"localizer": str(args.localizer or "shipped"), "every": args.every, "depth_weight": args.depth_weight,
+              "unseen_m": args.unseen_m,
+              "all": summary(every_row),
               "drives": per_drive}
     print(json.dumps(result["all"], indent=2))
     if args.json:

@@ -232,3 +232,97 @@ def test_kidnapping_cuts_to_a_far_frame_without_odometry():
     assert np.allclose(k.increments[10], 0) and len(k.truth) < n
     assert frames_to_recover(np.array([0.1] * 10 + [3.0] * 4 + [0.2] * 6), 10) == 4
     assert frames_to_recover(np.array([0.1] * 10 + [3.0] * 10), 10) is None
+
+
+def _room(res: float = 0.05) -> tuple[np.ndarray, tuple[float, float]]:
+    """Occupancy (Y, X) of a 12 x 10 m room with a wall jutting in (not symmetric), seen from inside: its
+    floor free, its walls occupied, the rest never seen."""
+    from workbench.rnrmap.mapfile import OCC_FREE, OCC_OCCUPIED
+
+    n = int(16 / res)
+    occ = np.zeros((n, n), np.uint8)
+    cell = lambda x: int((x + 8.0) / res)  # noqa: E731
+    occ[cell(-5):cell(5), cell(-6):cell(6)] = OCC_FREE
+    for x0, x1, y0, y1 in ((-6, 6, -5, -4.95), (-6, 6, 4.95, 5), (-6, -5.95, -5, 5), (5.95, 6, -5, 5), (1, 1.05, -5, 1)):
+        occ[cell(y0):cell(y1) + 1, cell(x0):cell(x1) + 1] = OCC_OCCUPIED
+    return occ, (-8.0, -8.0)
+
+
+def _depth_view(occ: np.ndarray, origin: tuple[float, float], pose: np.ndarray, res: float = 0.05):
+    """A Kinect-like depth image (1, 60, 80) of walls as tall as the room, from a camera 0.5 m above the floor
+    at a planar pose, looking level; its K (1, 3, 3) and camera pose T (4, 4) (optical frame)."""
+    from workbench.rnrmap.mapfile import OCC_OCCUPIED
+
+    h, w, f = 60, 80, 60.0
+    K = np.array([[f, 0, w / 2], [0, f, h / 2], [0, 0, 1]], np.float32)
+    c, s = math.cos(pose[2]), math.sin(pose[2])
+    fwd, right = np.array([c, s]), np.array([s, -c])
+    depth = np.zeros((h, w), np.float32)
+    t = np.arange(0.05, 6.0, 0.01)
+    for u in range(w):
+        a = (u + 0.5 - K[0, 2]) / f
+        p = pose[:2] + t[:, None] * (fwd + a * right)
+        ix, iy = ((p[:, 0] - origin[0]) / res).astype(int), ((p[:, 1] - origin[1]) / res).astype(int)
+        hit = np.flatnonzero(occ[iy, ix] == OCC_OCCUPIED)
+        if len(hit):
+            depth[:, u] = t[hit[0]]
+    T = np.eye(4)
+    T[:3, 0], T[:3, 1], T[:3, 2] = [s, -c, 0], [0, 0, -1], [c, s, 0]
+    T[:3, 3] = [pose[0], pose[1], 0.5]
+    return torch.from_numpy(depth)[None], torch.from_numpy(K)[None], T
+
+
+class _MappedLocalizer(FakeLocalizer):
+    """FakeLocalizer with a map whose occupancy is the room (what DepthScan reads)."""
+
+    def __init__(self, frame: MapFrame) -> None:
+        from types import SimpleNamespace
+
+        super().__init__(frame)
+        occ, origin = _room()
+        self.map = SimpleNamespace(occupancy=torch.from_numpy(occ), occupancy_origin=origin, occupancy_resolution_m=0.05)
+
+
+def test_the_depth_scan_scores_walls_above_unseen_cells_above_free_floor_and_peaks_at_the_pose():
+    from workbench.localization.depth_scan import DepthScan
+    from workbench.localization.methods import Observation
+
+    loc = _MappedLocalizer(MapFrame(-8.0, -8.0, GridConfig(64, 64, 0.25)))
+    scan = DepthScan(loc.map)
+    on_wall, unseen, free = scan.log_likelihood(np.array([[0.0, 0.0]]), np.array([[-6.0, 0.0, 0], [-7.0, 0, 0], [0, 0, 0]]))
+    assert on_wall > unseen > free
+    pose = np.array([-3.0, -2.0, 0.3])
+    obs = Observation(None, *_depth_view(*_room(), pose))
+    points = scan.points(obs)
+    assert len(points) > 50
+    # off the pose across the wall it sees, turned, elsewhere in the room: worse; along that wall the scan
+    # cannot tell (the heatmap and the motion must)
+    offsets = np.array([[0, 0, 0], [0.3, 0, 0], [-0.3, 0, 0], [0.2, 0.2, 0], [0, 0, math.radians(10)], [4, 3, -2.3]])
+    ll = scan.log_likelihood(points, pose + offsets)
+    assert ll[0] > ll[1:].max() + 0.2
+    assert scan.log_likelihood(points, pose + np.array([[0, -0.3, 0]]))[0] == pytest.approx(ll[0], abs=0.05)
+
+
+def test_the_depth_term_keeps_the_filter_where_look_alike_heatmaps_would_pull_it():
+    """The same look-alike places as above, which pull the injecting filter away: with the depth image weighed
+    on the map's occupancy (FilterConfig.depth_weight), the places whose walls do not fit the view lose."""
+    from workbench.localization.methods import CorrelationFilter, Observation
+
+    errors = {}
+    for weight in (0.0, 20.0):
+        frame = MapFrame(-8.0, -8.0, GridConfig(64, 64, 0.25))
+        loc = _MappedLocalizer(frame)
+        pf = CorrelationFilter(loc, 300, np.random.default_rng(0), FilterConfig(global_check_every=1, depth_weight=weight))
+        pose = np.array([-3.0, -2.0, 0.3])
+        loc.where = tuple(pose)
+        pf.start(Observation(None, *_depth_view(*_room(), pose)), pose)
+        step = np.array([0.1, 0.0, 0.02])
+        errors[weight] = []
+        for k in range(30):
+            pose = compose(pose, step)
+            loc.where = tuple(pose)
+            loc.decoy = [(4.0, 3.0, -2.0), (3.0, 4.0, 1.0), (5.0, -3.0, 2.5), (-4.0, 4.0, 0.0)][k - 5] if 5 <= k < 9 else None
+            est = pf.step(Observation(None, *_depth_view(*_room(), pose)), step).estimate
+            errors[weight].append(np.hypot(*(est[:2] - pose[:2])))
+    assert max(errors[0.0]) > 2.0  # taken away without it
+    assert max(errors[20.0]) < 0.3

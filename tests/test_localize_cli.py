@@ -80,6 +80,19 @@ def test_the_shipped_filter_finds_the_robot_from_a_global_start_and_tracks_it(ja
     assert rival["recovery"] == "rival" and rival["rr"] >= 0.9 and rival["e_dist_m"] < 0.4, rival
 
 
+def test_the_filters_depth_term_is_recorded_and_a_negative_weight_refused(jackal, cli, tmp_path):
+    code, out, err = cli("localize", jackal["session"], "--map", jackal["rnrmap++"], "--depth-weight", "20",
+                         "--out", tmp_path / "d", "--every", "3", "--max-frames", "6", "--start-from-truth", "--no-rrd",
+                         "--json")
+    assert code == 0, err
+    m = json.loads(out)
+    assert m["depth_weight"] == 20.0 and m["frames"] == 6 and m["e_dist_m"] < 0.3, m
+    code, _, err = cli("localize", jackal["session"], "--map", jackal["rnrmap++"], "--depth-weight", "-1",
+                       "--out", tmp_path / "neg")
+    assert code == 2 and "--depth-weight" in err and len(err.strip().splitlines()) == 1
+    assert not (tmp_path / "neg").exists()
+
+
 def test_localize_table_writes_the_table_ii_analog(jackal, cli, tmp_path):
     code, out, err = cli("localize-table", jackal["session"], "--out", tmp_path / "t", "--every", "10",
                          "--max-frames", "3", "--render-every", "2", "--methods", "odometry", "rnrmap++", "rnrmap-pf",

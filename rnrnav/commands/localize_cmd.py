@@ -40,6 +40,9 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--recovery", choices=RECOVERIES, default="inject",
                    help="the filters, when another place matches much better: inject particles there after 3 "
                    "frames, or test a rival cloud there over frames (better on apartments, worse in corridors)")
+    p.add_argument("--depth-weight", type=float, default=0.0, metavar="W",
+                   help="the filters also weigh each particle by the depth image's likelihood on the map's "
+                   "occupancy, to the power W x points (beside the paper; 0: the heatmap alone)")
     p.add_argument("--angles", type=int, help="R, discrete headings (default: the localizer's, 36)")
     p.add_argument("--pose-source", default="auto", help="what the estimate is scored against")
     p.add_argument("--seed", type=int, default=0)
@@ -79,7 +82,8 @@ def run(args: argparse.Namespace) -> int:
                                 args.odom_noise, args.seed, tuple(args.start) if args.start else None, args.kidnap_at,
                                 args.angles, args.max_frames, args.pose_source, not args.no_rrd, args.force,
                                 progress=not args.json, rrd_path=args.rrd, connect=check_connect(args.connect),
-                                start_from_truth=args.start_from_truth, recovery=args.recovery))
+                                start_from_truth=args.start_from_truth, recovery=args.recovery,
+                                depth_weight=args.depth_weight))
 
     for warning in m.get("warnings", []):
         print(f"rnrnav: warning: {warning}", file=sys.stderr)

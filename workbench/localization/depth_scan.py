@@ -6,13 +6,17 @@ placements of a single image (the navigation goal), where its heatmap alone conf
 
 from __future__ import annotations
 
+from typing import TYPE_CHECKING
+
 import cv2
 import numpy as np
 
-from workbench.localization.methods import Observation
 from workbench.localization.pose2d import egocentric
 from workbench.mapping import OBSTACLE_BAND_M
-from workbench.rnrmap.mapfile import OCC_OCCUPIED, RNRMap
+from workbench.rnrmap.mapfile import OCC_FREE, OCC_OCCUPIED, RNRMap
+
+if TYPE_CHECKING:
+    from workbench.localization.methods import Observation
 
 SIGMA_M = 0.10  # spread of a hit around the occupied cell
 HIT_SHARE = 0.8  # the rest: a point the map does not explain (new clutter, a person, a missed wall)
@@ -22,7 +26,8 @@ PIXEL_STRIDE = 3
 
 
 class DepthScan:
-    def __init__(self, rnrmap: RNRMap, sigma_m: float = SIGMA_M, hit_share: float = HIT_SHARE) -> None:
+    def __init__(self, rnrmap: RNRMap, sigma_m: float = SIGMA_M, hit_share: float = HIT_SHARE,
+                 unseen_m: float | None = SIGMA_M) -> None:
         occ = rnrmap.occupancy.numpy()
         self.resolution_m = float(rnrmap.occupancy_resolution_m)
         self.origin = np.asarray(rnrmap.occupancy_origin, dtype=np.float64)
@@ -30,8 +35,26 @@ class DepthScan:
         self.distance = cv2.distanceTransform((occ != OCC_OCCUPIED).astype(np.uint8), cv2.DIST_L2, 5) * self.resolution_m
         self.sigma_m, self.hit_share = sigma_m, hit_share
         self.miss = (1.0 - hit_share) * self.resolution_m  # uniform density over a cell's width, per point
+        # Log-likelihood of a point in each cell. A cell the survey never saw says little: scored by their
+        # distance to a wall, a drive's points in a room the survey missed (or on a wall's far side) pulled
+        # the pose towards wherever they met a mapped wall (on a held-out apartment every point far from the
+        # map lay in unseen cells, and a pose 0.5 m from the truth out-scored it). So an unseen cell scores as
+        # a point `unseen_m` (1 sigma) from a wall, or better when it lies nearer one; None scores it by its
+        # distance, as a seen cell. Scoring it as a hit instead lets a pose push the whole scan out of the
+        # mapped rooms for free.
+        self.table = self._point_log_likelihood(self.distance)
+        if unseen_m is not None:
+            unseen = (occ != OCC_OCCUPIED) & (occ != OCC_FREE)
+            self.table[unseen] = np.maximum(self.table[unseen], self._point_log_likelihood(np.float32(unseen_m)))
+        # beyond the grid the survey saw nothing either; a one-cell border holds that score, so a lookup
+        # needs no bounds test
+        far = self._point_log_likelihood(np.float32(10 * sigma_m if unseen_m is None else unseen_m))
+        self.table = np.pad(self.table, 1, constant_values=far)
 
-    def points(self, obs: Observation) -> np.ndarray:
+    def _point_log_likelihood(self, d: np.ndarray) -> np.ndarray:
+        return np.log(self.hit_share * np.exp(-0.5 * (d / self.sigma_m) ** 2) + self.miss).astype(np.float32)
+
+    def points(self, obs: "Observation") -> np.ndarray:
         """(P, 2) obstacle-band points of the frame in its egocentric floor frame (camera at the origin,
         heading +x): the frame's height, roll and pitch come from the gravity alignment, not its position."""
         depth = obs.depth[0].numpy()
@@ -51,12 +74,15 @@ class DepthScan:
         """(N,) mean log-likelihood per point of `points` (P, 2) seen from each planar pose (N, 3)."""
         if len(points) == 0:
             return np.zeros(len(poses))
-        c, s = np.cos(poses[:, 2])[:, None], np.sin(poses[:, 2])[:, None]
-        X = poses[:, 0:1] + c * points[None, :, 0] - s * points[None, :, 1]
-        Y = poses[:, 1:2] + s * points[None, :, 0] + c * points[None, :, 1]
-        ix = np.floor((X - self.origin[0]) / self.resolution_m).astype(np.int64)
-        iy = np.floor((Y - self.origin[1]) / self.resolution_m).astype(np.int64)
-        h, w = self.distance.shape
-        inside = (ix >= 0) & (ix < w) & (iy >= 0) & (iy < h)
-        d = np.where(inside, self.distance[iy.clip(0, h - 1), ix.clip(0, w - 1)], 10 * self.sigma_m)
-        return np.log(self.hit_share * np.exp(-0.5 * (d / self.sigma_m) ** 2) + self.miss).mean(axis=1)
+        pts = points.astype(np.float32)
+        c = np.cos(poses[:, 2]).astype(np.float32)[:, None]
+        s = np.sin(poses[:, 2]).astype(np.float32)[:, None]
+        x0 = ((poses[:, 0] - self.origin[0]) / self.resolution_m).astype(np.float32)[:, None]
+        y0 = ((poses[:, 1] - self.origin[1]) / self.resolution_m).astype(np.float32)[:, None]
+        px, py = pts[None, :, 0] / self.resolution_m, pts[None, :, 1] / self.resolution_m
+        h, w = self.table.shape  # with the border: cell (i, j) of the map is (i + 1, j + 1) here
+        ix = np.floor(x0 + c * px - s * py).astype(np.int32) + 1
+        iy = np.floor(y0 + s * px + c * py).astype(np.int32) + 1
+        np.clip(ix, 0, w - 1, out=ix)
+        np.clip(iy, 0, h - 1, out=iy)
+        return self.table.ravel()[iy * w + ix].mean(axis=1, dtype=np.float64)

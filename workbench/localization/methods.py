@@ -16,6 +16,7 @@ import numpy as np
 import torch
 import torch.nn.functional as F
 
+from workbench.localization.depth_scan import DepthScan
 from workbench.localization.heatmap import Heatmap
 from workbench.localization.localizer import CorrelationLocalizer
 from workbench.localization.method_names import ENCODER_OF, METHODS  # noqa: F401 - re-exported
@@ -92,15 +93,28 @@ class CorrelationFilter:
         self.rival: ParticleFilter | None = None
         self.evidence = 0.0  # the rival's summed log-likelihood advantage over the cloud
         self.rival_age = 0
+        self.scan = DepthScan(loc.map) if cfg.depth_weight > 0 else None
+        self.points = np.zeros((0, 2))  # this frame's depth scan (egocentric floor points)
+
+    def _depth(self, pf: ParticleFilter) -> np.ndarray | None:
+        """depth_weight x the depth scan's mean log-likelihood at each particle; None without a depth term."""
+        if self.scan is None:
+            return None
+        return self.cfg.depth_weight * self.scan.log_likelihood(self.points, pf.particles)
+
+    def _observe(self, obs: Observation) -> Any:
+        if self.scan is not None:
+            self.points = self.scan.points(obs)
+        return self.loc.encode(obs.rgb, obs.depth, obs.K, obs.T)
 
     def start(self, obs: Observation, prior: np.ndarray | None) -> StepResult:
-        query = self.loc.encode(obs.rgb, obs.depth, obs.K, obs.T)
+        query = self._observe(obs)
         H = self.loc.global_heatmap(query)
         if prior is None:
             self.pf.init_from_heatmap(H)
         else:
             self.pf.init_at(np.asarray(prior, float))
-        self.pf.update(H)
+        self.pf.update(H, self._depth(self.pf))
         self.pf.track_score(H.raw_score())
         return self._result(H, "global")
 
@@ -116,7 +130,7 @@ class CorrelationFilter:
     def step(self, obs: Observation, d: np.ndarray) -> StepResult:
         cfg = self.cfg
         self.pf.predict(d)
-        query = self.loc.encode(obs.rgb, obs.depth, obs.K, obs.T)
+        query = self._observe(obs)
         H, search = self._heatmap(self.pf, query)
         collapsed = self.pf.track_score(H.raw_score())
         self.pf.injected = 0
@@ -138,14 +152,14 @@ class CorrelationFilter:
                     if beaten and search != "global":
                         self.rival = ParticleFilter(self.n, self.rng, cfg)
                         self.rival.init_from_heatmap(G)
-                        self.rival.update(G)
+                        self.rival.update(G, self._depth(self.rival))
                         self.evidence, self.rival_age = 0.0, 0
                 else:  # one look-alike view beats the cloud once: ask for it on consecutive frames
                     self.suspect = self.suspect + 1 if beaten else 0
                     if self.suspect >= cfg.global_confirm:
                         self.pf.inject(G)
                         H, search, self.suspect = G, "global", 0
-        self.pf.update(H)
+        self.pf.update(H, self._depth(self.pf))
         return self._result(H, search)
 
     def _test_rival(self, query: Any, H: Heatmap, d: np.ndarray) -> tuple[Heatmap, str] | None:
@@ -154,9 +168,9 @@ class CorrelationFilter:
         assert rival is not None
         rival.predict(d)
         Hr, search_r = self._heatmap(rival, query)
-        gain = rival.log_likelihood(Hr) - self.pf.log_likelihood(H)
+        gain = rival.log_likelihood(Hr, self._depth(rival)) - self.pf.log_likelihood(H, self._depth(self.pf))
         self.evidence += float(np.clip(gain, -cfg.likelihood_floor, cfg.likelihood_floor))
-        rival.update(Hr)
+        rival.update(Hr, self._depth(rival))
         self.rival_age += 1
         if self.evidence >= cfg.switch_evidence:
             return Hr, search_r

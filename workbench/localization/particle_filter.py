@@ -65,6 +65,10 @@ class FilterConfig:
     # are floored, so one bad frame cannot wipe out the right hypothesis. Tempering them (a power of 0.5)
     # was tried on a held-out training apartment and tracked worse (0.53 m against 0.19 m untempered).
     likelihood_floor: float = 12.0  # no particle falls more than this below the best one
+    # Beside the paper (0 there): each particle's weight also multiplied by the depth image's likelihood on
+    # the map's occupancy (depth_scan.py, AMCL's likelihood field) to this power, the mean log-likelihood
+    # per point times depth_weight. The heatmap tells places apart, the depth scan pins the pose within one.
+    depth_weight: float = 0.0
 
     def __post_init__(self) -> None:
         if self.recovery not in RECOVERIES:  # a misspelt one would silently run "inject"
@@ -140,9 +144,12 @@ class ParticleFilter:
     def predict(self, d: np.ndarray) -> None:
         self.particles = sample_motion(self.particles, d, self.cfg.motion, self.rng)
 
-    def update(self, H: Heatmap) -> None:
-        """Weights times softmax(H) at each particle; systematic resampling when N_eff < N_p / 2."""
+    def update(self, H: Heatmap, extra: np.ndarray | None = None) -> None:
+        """Weights times softmax(H) at each particle (times exp(extra), another measurement's log-likelihood
+        per particle); systematic resampling when N_eff < N_p / 2."""
         lp = H.log_prob_at(self.particles)
+        if extra is not None:
+            lp = lp + extra
         lp = np.maximum(lp, lp.max() - self.cfg.likelihood_floor)
         logw = np.log(self.weights + 1e-300) + lp
         w = np.exp(logw - logw.max())
@@ -152,10 +159,12 @@ class ParticleFilter:
             self.particles = self.particles[idx]
             self.weights = np.full(self.n, 1.0 / self.n)
 
-    def log_likelihood(self, H: Heatmap) -> float:
+    def log_likelihood(self, H: Heatmap, extra: np.ndarray | None = None) -> float:
         """log sum_i w_i exp(logit_i): how well the cloud as a whole explains this frame, comparable between
         clouds (raw logits, not the softmax of their windows), before the update."""
         lg = H.logits_at(self.particles)
+        if extra is not None:
+            lg = lg + extra
         return float(np.logaddexp.reduce(np.log(self.weights + 1e-300) + lg))
 
     def adopt(self, other: "ParticleFilter", score: float) -> None:

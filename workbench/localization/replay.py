@@ -68,6 +68,7 @@ class LocalizeConfig:
     connect: str | None = None  # also stream to the Rerun viewer at this address
     start_from_truth: bool = False  # start at the true first pose (as odometry alone does), not a global search
     recovery: str = "inject"  # the filters' answer to a better match elsewhere (FilterConfig.recovery)
+    depth_weight: float = 0.0  # the filters' depth-scan term beside the heatmap (FilterConfig.depth_weight)
 
 
 @dataclass
@@ -201,7 +202,7 @@ def make_method(config: LocalizeConfig, rnrmap: RNRMap, encoder: Any, rng: np.ra
     loc = CorrelationLocalizer(encoder, net, rnrmap, config.angles)
     if not m.endswith("-pf"):
         return CorrelationArgmax(loc)
-    return CorrelationFilter(loc, n, rng, FilterConfig(recovery=config.recovery))
+    return CorrelationFilter(loc, n, rng, FilterConfig(recovery=config.recovery, depth_weight=config.depth_weight))
 
 
 def used_checkpoints(config: LocalizeConfig, described: dict[str, Any]) -> list[str]:
@@ -237,6 +238,8 @@ def _localize(config: LocalizeConfig) -> dict[str, Any]:
         raise UserInputError(out, "already holds a run (pass --force to overwrite it)")
     if config.every < 1:
         raise UserInputError(None, "--every must be at least 1")
+    if not config.depth_weight >= 0:  # also refuses NaN
+        raise UserInputError(None, "--depth-weight must be 0 or more")
     rnrmap, gravity, encoder, described = load_resources(config)
     replay = read_replay(config, gravity, rnrmap)
     rng = np.random.default_rng(config.seed)
@@ -293,6 +296,7 @@ def _localize(config: LocalizeConfig) -> dict[str, Any]:
         "odometry": replay.odometry, "every": config.every, "seed": config.seed, "angles": config.angles or None,
         "start": "given" if config.start is not None else ("global" if global_start else "ground truth"),
         "recovery": config.recovery if config.method.endswith("-pf") else None,
+        "depth_weight": config.depth_weight if config.method.endswith("-pf") else None,
         "encoder": described["encoder"], "variant": described["variant"],
         "checkpoints": [checkpoint_identity(d) for d in used_checkpoints(config, described)], "machine": machine(),
         "odometry_baseline": {"e_dist_m": round(float(dead_m.mean()), 4), "e_ori_deg": round(float(dead_deg.mean()), 3),

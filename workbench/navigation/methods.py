@@ -34,7 +34,8 @@ class GoalLocator:
     def __init__(self, loc: CorrelationLocalizer, depth_weight: float = 0.0, top: int = DEPTH_CHECK_TOP) -> None:
         self.loc = loc
         self.depth_weight, self.top = depth_weight, top
-        self.scan = DepthScan(loc.map) if depth_weight > 0 else None
+        # unseen cells scored by their distance to a wall, as when DEPTH_CHECK_WEIGHT was set and measured
+        self.scan = DepthScan(loc.map, unseen_m=None) if depth_weight > 0 else None
 
     def locate(self, obs: Observation) -> tuple[np.ndarray, float]:
         H = self.loc.global_heatmap(self.loc.encode(obs.rgb, obs.depth, obs.K, obs.T))
