@@ -2,7 +2,8 @@
 pose, should land on the map's occupied cells. The likelihood field of probabilistic robotics (AMCL's
 `likelihood_field` model): a Gaussian of the distance to the nearest occupied cell, mixed with a uniform
 floor so that clutter the survey never saw costs little. Used to re-rank the correlation localizer's best
-placements of a single image (the navigation goal), where its heatmap alone confuses look-alike places."""
+placements of a single image (the navigation goal), where its heatmap alone confuses look-alike places,
+and as a second measurement in the particle filter's weights (FilterConfig.depth_weight)."""
 
 from __future__ import annotations
 
