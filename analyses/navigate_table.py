@@ -20,15 +20,30 @@ WORLDS = ("lab", "corridor")
 ORACLE = "+oracle-goal"
 DEPTH_CHECK = "+depth-check"
 CONFIRM = "+goal-confirmed"
+DEPTH_FILTER = "+depth-scan"  # rnrnav's filter also weighing the depth scan (navigate --depth-weight)
+GOAL_VARIANTS = {ORACLE: "oracle goal (ablation)", DEPTH_CHECK: "goal re-ranked by its depth (beside the protocol)",
+                 CONFIRM: "goal confirmed on arrival (beside the protocol)"}
 
 
 def row_key(metrics: dict[str, Any]) -> str:
-    """One table row per method, and another for each of its goal variants (oracle goal, depth check,
-    confirmed on arrival)."""
+    """One table row per method, and another for each of its variants: the filter weighing the depth scan,
+    and the goal's (oracle goal, depth check, confirmed on arrival)."""
     goal = str(metrics.get("goal", ""))
     variant = (ORACLE if goal.startswith("oracle") else DEPTH_CHECK if "depth check" in goal
                else CONFIRM if "confirmed on arrival" in goal else "")
-    return metrics["method"] + variant
+    return metrics["method"] + (DEPTH_FILTER if metrics.get("depth_weight") else "") + variant
+
+
+def row_name(key: str) -> tuple[str, list[float | None]]:
+    """The row's label and the paper's figures beside it (none for a variant)."""
+    suffix = next((v for v in GOAL_VARIANTS if key.endswith(v)), "")
+    base = key[: len(key) - len(suffix)]
+    depth = base.endswith(DEPTH_FILTER)
+    base = base[: len(base) - len(DEPTH_FILTER)] if depth else base
+    name, *paper = PAPER_TABLE_III.get(base, (base, None, None, None, None))
+    parts = (["filter weighing the depth scan (beside the protocol)"] if depth else []) + (
+        [GOAL_VARIANTS[suffix]] if suffix else [])
+    return (", ".join([name, *parts]), [None] * 4) if parts else (name, paper)
 
 
 def read_run(run: Path) -> tuple[dict[str, Any], list[dict[str, str]]]:
@@ -89,16 +104,7 @@ def navigate_table(runs: list[Path], out: Path) -> dict[str, Any]:
                 coll += m.get("collisions", 0)
                 ms.append(f"{m['loc_ms_median']:.0f}" if m.get("loc_ms_median") is not None else "—")
                 steps.append(f"{m['steps_median']:.0f}" if m.get("steps_median") is not None else "—")
-        name, *paper = PAPER_TABLE_III.get(method, (method, None, None, None, None))
-        if method.endswith(ORACLE):
-            base_name = PAPER_TABLE_III.get(method[: -len(ORACLE)], (method,))[0]
-            name, paper = f"{base_name}, oracle goal (ablation)", [None] * 4
-        elif method.endswith(DEPTH_CHECK):
-            base_name = PAPER_TABLE_III.get(method[: -len(DEPTH_CHECK)], (method,))[0]
-            name, paper = f"{base_name}, goal re-ranked by its depth (beside the protocol)", [None] * 4
-        elif method.endswith(CONFIRM):
-            base_name = PAPER_TABLE_III.get(method[: -len(CONFIRM)], (method,))[0]
-            name, paper = f"{base_name}, goal confirmed on arrival (beside the protocol)", [None] * 4
+        name, paper = row_name(method)
         paper_txt = "—" if paper[0] is None else f"{paper[0]:.1f} / {paper[1]:.1f} / {paper[2]:.1f} / {paper[3]:.1f}"
         total = s_tot / n_tot if n_tot else None
         lines.append(f"| {name} | {cells.get('lab', '—')} | {cells.get('corridor', '—')} | {_pct(total)} | "

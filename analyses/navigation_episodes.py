@@ -92,6 +92,7 @@ class NavigateConfig:
     # "confirm": the heatmap's next-best places visited in turn until the view matches the goal image
     rrd_path: Path | None = None  # None: RUN/navigate.rrd
     connect: str | None = None  # also stream to the Rerun viewer at this address
+    depth_weight: float = 0.0  # rnrnav's filter also weighs the depth scan (FilterConfig.depth_weight; beside the paper)
 
 
 def viewpoints(world: World) -> list[tuple[str, tuple[float, float, float]]]:
@@ -245,6 +246,8 @@ def _navigate_world(config: NavigateConfig) -> dict[str, Any]:
     if config.goal_check == "confirm" and config.oracle_goal:
         raise UserInputError(None, "--goal-check confirm and --oracle-goal exclude each other: an oracle goal is "
                              "not localized, so there is nothing to confirm")
+    if not config.depth_weight >= 0:  # also refuses NaN
+        raise UserInputError(None, "--depth-weight must be 0 or more")
     pairs = episode_pairs(config.pairs, len(points))
     out = Path(config.out)
     if out.exists() and not out.is_dir():
@@ -321,7 +324,7 @@ def _navigate_world(config: NavigateConfig) -> dict[str, Any]:
             robot.observe()
             episode = Episode(goal_cam_est, base_of(goal_cam_est, offset), score, [], "goal_not_localized", [])
         else:
-            tracker = make_tracker(config.method, loc, encoder, rnrmap, np.random.default_rng(ep_seed))
+            tracker = make_tracker(config.method, loc, encoder, rnrmap, np.random.default_rng(ep_seed), config.depth_weight)
             prior = start_true_cam if config.method == "odometry" else None  # the baseline: dead reckoning
             episode = navigate(robot, tracker, grid, goal_cam_est, score, nav, prior, on_step, confirm)
         robot.finish()
@@ -417,6 +420,7 @@ def summarize(config: NavigateConfig, rows: list[dict[str, Any]], loc_ms: list[f
         "wall_s": round(wall_s, 1), "seed": config.seed, "pairs": config.pairs, "pose_source": config.pose_source,
         "max_steps": config.max_steps, "resolution": list(NAV_RESOLUTION),
         "goal": "oracle (ablation: the goal's true pose)" if config.oracle_goal else GOAL_LABELS[config.goal_check],
+        "depth_weight": config.depth_weight if config.method == "rnrnav" else None,
         "localized_goal_error_m_median": round(float(np.median([r["localized_goal_error_m"] for r in rows])), 3),
         "checkpoints": [checkpoint_identity(d) for d in used_checkpoints(config.method)], "machine": machine(),
     }

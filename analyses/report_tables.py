@@ -10,7 +10,7 @@ import numpy as np
 import pandas as pd
 
 from analyses.localize_table import PAPER_TABLE_II
-from analyses.navigate_table import DEPTH_CHECK, ORACLE, PAPER_TABLE_III
+from analyses.navigate_table import PAPER_TABLE_III, row_name
 from analyses.render_report import VARIANT_LABELS, refined_key
 from analyses.run_loading import Run
 from workbench.localization.method_names import FROM_TRUTH
@@ -121,20 +121,15 @@ def table_iii(df: pd.DataFrame) -> pd.DataFrame:
     """Per method: success (%) per world and over worlds (mean ± std), success within 1 m, SPL, loc ms."""
     if df.empty:
         return pd.DataFrame()
-    def base_of(m: str) -> str:
-        return m.replace(ORACLE, "").replace(DEPTH_CHECK, "")
+    def base_of(m: str) -> str:  # the method without its variants (navigate_table.row_key's suffixes)
+        return m.split("+", 1)[0]
 
     out = []
     for method in sorted(set(df["method"]), key=lambda m: (list(PAPER_TABLE_III).index(base_of(m))
                                                             if base_of(m) in PAPER_TABLE_III else 99, m)):
         sub = df[df["method"] == method]
-        base = base_of(method)
-        name, *paper = PAPER_TABLE_III.get(base, (base, None, None, None, None))
-        suffix = (" (oracle goal, ablation)" if method.endswith(ORACLE) else
-                  " (goal re-ranked by its depth)" if method.endswith(DEPTH_CHECK) else "")
-        if suffix:
-            paper = [None] * 4
-        row = {"Method": name + suffix}
+        name, paper = row_name(method)
+        row = {"Method": name}
         for world in sorted(set(df["world"])):
             w = sub[sub["world"] == world]
             row[f"{world} SR (%)"] = _mean_std(w["success_rate"], 1, 100.0)

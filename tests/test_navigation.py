@@ -286,3 +286,15 @@ def test_confirming_an_oracle_goal_is_refused_in_one_line(lab_survey, cli, tmp_p
     code, _, err = cli("navigate", "--world", "lab", "--method", "odometry", "--pairs", "1-2", "--survey", lab_survey,
                        "--goal-check", "confirm", "--oracle-goal", "--no-rrd", "--out", tmp_path / "both")
     assert code == 2 and "exclude each other" in err and "Traceback" not in err
+
+
+def test_the_filter_weighing_the_depth_scan_is_its_own_row_and_a_negative_weight_is_refused(lab_survey, cli, tmp_path):
+    run = tmp_path / "depth"
+    code, out, err = cli("navigate", "--world", "lab", "--method", "rnrnav", "--pairs", "1-2", "--survey", lab_survey,
+                         "--max-steps", "3", "--depth-weight", "20", "--no-rrd", "--out", run, "--json")
+    assert code == 0, err
+    assert json.loads(out)["depth_weight"] == 20.0
+    assert cli("navigate-table", run, "--out", tmp_path / "t.md")[0] == 0
+    assert "RNR-Nav, filter weighing the depth scan (beside the protocol) |" in (tmp_path / "t.md").read_text()
+    code, _, err = cli("navigate", "--world", "lab", "--survey", lab_survey, "--depth-weight", "-1", "--out", tmp_path / "neg")
+    assert code == 2 and "--depth-weight" in err and len(err.strip().splitlines()) == 1

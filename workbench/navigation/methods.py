@@ -9,7 +9,7 @@ from workbench.localization.heatmap import Heatmap
 from workbench.localization.localizer import CorrelationLocalizer
 from workbench.localization.methods import (CorrelationArgmax, CorrelationFilter, Observation, OdometryOnly,
                                             RenderOptimization, StepResult, free_area_m2)
-from workbench.localization.particle_filter import particle_count
+from workbench.localization.particle_filter import FilterConfig, particle_count
 from workbench.rnrmap.mapfile import RNRMap
 from workbench.rnrmap.model import RNRMapModel
 
@@ -77,10 +77,10 @@ class LocalizedOptimization:
 
 
 def make_tracker(method: str, loc: CorrelationLocalizer, encoder: RNRMapModel, rnrmap: RNRMap,
-                 rng: np.random.Generator):
-    """A fresh tracker for one episode."""
+                 rng: np.random.Generator, depth_weight: float = 0.0):
+    """A fresh tracker for one episode; `depth_weight` > 0 adds the depth scan to rnrnav's filter (beside the paper)."""
     if method == "rnrnav":
-        return CorrelationFilter(loc, particle_count(free_area_m2(rnrmap)), rng)
+        return CorrelationFilter(loc, particle_count(free_area_m2(rnrmap)), rng, FilterConfig(depth_weight=depth_weight))
     if method == "rnrmap-optim":
         return LocalizedOptimization(loc, RenderOptimization(encoder, rnrmap, rng, scale=OPTIM_SCALE))
     if method == "odometry":
