@@ -84,8 +84,8 @@ def navigate_table(runs: list[Path], out: Path) -> dict[str, Any]:
              "corridor episodes. Odometry alone is the trivial baseline (dead reckoning from the true start, the goal "
              "localized as RNR-Nav does). Oracle-goal rows are an ablation outside the protocol: the robot is given "
              "the goal's true pose, which separates goal localization from tracking and planning. Rows beside the "
-             "protocol change only how the goal image is placed (re-ranked by its depth, or confirmed on arrival by "
-             "matching the robot's view against it).", "",
+             "protocol change how the goal image is placed (re-ranked by its depth, or confirmed on arrival by "
+             "matching the robot's view against it), or make the filter also weigh the depth scan.", "",
              "| method | lab SR (%) | corridor SR (%) | total SR (%) | SR 1 m (%) | SPL | collisions | loc ms / step "
              "(median) | steps (median) | paper lab / corridor / total / ms |",
              "|---|---|---|---|---|---|---|---|---|---|"]
