@@ -20,28 +20,35 @@ WORLDS = ("lab", "corridor")
 ORACLE = "+oracle-goal"
 DEPTH_CHECK = "+depth-check"
 CONFIRM = "+goal-confirmed"
+KEYFRAMES = "+goal-from-keyframes"
 DEPTH_FILTER = "+depth-scan"  # rnrnav's filter also weighing the depth scan (navigate --depth-weight)
+START_VIEWS = "+start-from-keyframes"  # the tracker started where the first image is found among the keyframes
 GOAL_VARIANTS = {ORACLE: "oracle goal (ablation)", DEPTH_CHECK: "goal re-ranked by its depth (beside the protocol)",
-                 CONFIRM: "goal confirmed on arrival (beside the protocol)"}
+                 CONFIRM: "goal confirmed on arrival (beside the protocol)",
+                 KEYFRAMES: "goal found among the map's keyframes (beside the protocol)"}
 
 
 def row_key(metrics: dict[str, Any]) -> str:
     """One table row per method, and another for each of its variants: the filter weighing the depth scan,
-    and the goal's (oracle goal, depth check, confirmed on arrival)."""
+    and the goal's (oracle goal, depth check, confirmed on arrival, found among the map's keyframes)."""
     goal = str(metrics.get("goal", ""))
     variant = (ORACLE if goal.startswith("oracle") else DEPTH_CHECK if "depth check" in goal
-               else CONFIRM if "confirmed on arrival" in goal else "")
-    return metrics["method"] + (DEPTH_FILTER if metrics.get("depth_weight") else "") + variant
+               else CONFIRM if "confirmed on arrival" in goal else KEYFRAMES if "keyframes" in goal else "")
+    start = START_VIEWS if "keyframes" in str(metrics.get("start", "")) else ""
+    return metrics["method"] + (DEPTH_FILTER if metrics.get("depth_weight") else "") + start + variant
 
 
 def row_name(key: str) -> tuple[str, list[float | None]]:
     """The row's label and the paper's figures beside it (none for a variant)."""
     suffix = next((v for v in GOAL_VARIANTS if key.endswith(v)), "")
     base = key[: len(key) - len(suffix)]
+    start = base.endswith(START_VIEWS)
+    base = base[: len(base) - len(START_VIEWS)] if start else base
     depth = base.endswith(DEPTH_FILTER)
     base = base[: len(base) - len(DEPTH_FILTER)] if depth else base
     name, *paper = PAPER_TABLE_III.get(base, (base, None, None, None, None))
     parts = (["filter weighing the depth scan (beside the protocol)"] if depth else []) + (
+        ["started from the map's keyframes (beside the protocol)"] if start else []) + (
         [GOAL_VARIANTS[suffix]] if suffix else [])
     return (", ".join([name, *parts]), [None] * 4) if parts else (name, paper)
 
@@ -84,8 +91,9 @@ def navigate_table(runs: list[Path], out: Path) -> dict[str, Any]:
              "corridor episodes. Odometry alone is the trivial baseline (dead reckoning from the true start, the goal "
              "localized as RNR-Nav does). Oracle-goal rows are an ablation outside the protocol: the robot is given "
              "the goal's true pose, which separates goal localization from tracking and planning. Rows beside the "
-             "protocol change how the goal image is placed (re-ranked by its depth, or confirmed on arrival by "
-             "matching the robot's view against it), or make the filter also weigh the depth scan.", "",
+             "protocol change how the goal image is placed (re-ranked by its depth, confirmed on arrival by matching "
+             "the robot's view against it, or found among the map's keyframes by its features), start the tracker "
+             "where the first image is found among the keyframes, or make the filter also weigh the depth scan.", "",
              "| method | lab SR (%) | corridor SR (%) | total SR (%) | SR 1 m (%) | SPL | collisions | loc ms / step "
              "(median) | steps (median) | paper lab / corridor / total / ms |",
              "|---|---|---|---|---|---|---|---|---|---|"]

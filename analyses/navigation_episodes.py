@@ -46,6 +46,7 @@ from workbench.mapping import BuildMapConfig, build_map
 from workbench.navigation.method_names import NAV_ENCODER_OF, NAV_METHODS
 from workbench.navigation.goal_confirmation import (CANDIDATE_SEPARATION_M, GOAL_CANDIDATES, GoalConfirmation,
                                                     ViewMatcher)
+from workbench.navigation.goal_retrieval import KeyframeIndex, map_keyframes
 from workbench.navigation.methods import DEPTH_CHECK_WEIGHT, GoalLocator, make_tracker
 from workbench.navigation.navigator import (MAX_STEPS, Episode, NavigationConfig, base_of, camera_offset, navigate,
                                             to_observation)
@@ -67,9 +68,12 @@ NAV_RESOLUTION = (160, 120)
 # A goal image whose best logit stays below this is not localized. Off by default (0): on the lab and corridor
 # goal views the scores (10-18) did not separate right placements from wrong ones.
 MIN_GOAL_SCORE = 0.0
-GOAL_CHECKS = ("none", "depth", "confirm")
+GOAL_CHECKS = ("none", "depth", "confirm", "views")
+START_SOURCES = ("heatmap", "views")
+START_LABELS = {"heatmap": "the first image localized on the map", "views": "the first image found among the map's keyframes"}
 GOAL_LABELS = {"none": "localized goal image", "depth": "localized goal image, depth check",
-               "confirm": "localized goal image, confirmed on arrival"}
+               "confirm": "localized goal image, confirmed on arrival",
+               "views": "goal image found among the map's keyframes"}
 
 
 @dataclass(frozen=True)
@@ -89,10 +93,13 @@ class NavigateConfig:
     force: bool = False
     progress: bool = False
     goal_check: str = "none"  # "depth": the heatmap's best placements of the goal re-ranked by its depth image;
-    # "confirm": the heatmap's next-best places visited in turn until the view matches the goal image
+    # "confirm": the heatmap's next-best places visited in turn until the view matches the goal image;
+    # "views": the goal image looked up among the map's keyframes (goal_retrieval.py), the heatmap's best where none matches
     rrd_path: Path | None = None  # None: RUN/navigate.rrd
     connect: str | None = None  # also stream to the Rerun viewer at this address
     depth_weight: float = 0.0  # rnrnav's filter also weighs the depth scan (FilterConfig.depth_weight; beside the paper)
+    start: str = "heatmap"  # "views": the tracker starts where the first image is found among the map's keyframes
+    # (the heatmap's global start where none matches; beside the paper)
 
 
 def viewpoints(world: World) -> list[tuple[str, tuple[float, float, float]]]:
@@ -153,8 +160,12 @@ def ensure_survey(config: NavigateConfig, out: Path) -> Path:
     return survey
 
 
+def map_path(out: Path, variant: str) -> Path:
+    return out / "maps" / f"{variant.replace('+', 'p')}.rnrmap"
+
+
 def ensure_map(config: NavigateConfig, survey: Path, out: Path, variant: str) -> RNRMap:
-    path = out / "maps" / f"{variant.replace('+', 'p')}.rnrmap"
+    path = map_path(out, variant)
     if path.exists():
         rnrmap = RNRMap.load(path)
         if (rnrmap.info.get("session_path") == str(survey.resolve()) and rnrmap.info.get("pose_source") ==
@@ -225,6 +236,27 @@ class RecordingRobot:
         self.rec.finish()
 
 
+class FirstFrameTaken:
+    """A robot whose first frame was taken before the loop began (to look it up among the keyframes): the
+    loop's first observe() gets that same frame, so the recording holds it once and the camera's noise is
+    drawn as without the look-up."""
+
+    def __init__(self, robot: Any, first: Any) -> None:
+        self.robot, self.first = robot, first
+
+    def observe(self):
+        if self.first is None:
+            return self.robot.observe()
+        first, self.first = self.first, None
+        return first
+
+    def act(self, action):
+        return self.robot.act(action)
+
+    def camera_mount(self) -> np.ndarray:
+        return self.robot.camera_mount()
+
+
 def navigate_world(config: NavigateConfig) -> dict[str, Any]:
     """Run every episode; returns metrics.json's content (written last, into config.out)."""
     with torch.set_grad_enabled(config.method == "rnrmap-optim"):
@@ -243,9 +275,14 @@ def _navigate_world(config: NavigateConfig) -> dict[str, Any]:
     points = viewpoints(world)
     if config.goal_check not in GOAL_CHECKS:
         raise UserInputError(None, f"unknown --goal-check {config.goal_check!r}; expected one of {', '.join(GOAL_CHECKS)}")
-    if config.goal_check == "confirm" and config.oracle_goal:
-        raise UserInputError(None, "--goal-check confirm and --oracle-goal exclude each other: an oracle goal is "
-                             "not localized, so there is nothing to confirm")
+    if config.goal_check in ("confirm", "views") and config.oracle_goal:
+        raise UserInputError(None, f"--goal-check {config.goal_check} and --oracle-goal exclude each other: an oracle "
+                             "goal is not localized, so there is nothing to check")
+    if config.start not in START_SOURCES:
+        raise UserInputError(None, f"unknown --start {config.start!r}; expected one of {', '.join(START_SOURCES)}")
+    if config.start == "views" and config.method == "odometry":
+        raise UserInputError(None, "--start views is for the localizing methods: odometry alone starts from the true "
+                             "start (it is the baseline)")
     if not config.depth_weight >= 0:  # also refuses NaN
         raise UserInputError(None, "--depth-weight must be 0 or more")
     pairs = episode_pairs(config.pairs, len(points))
@@ -265,6 +302,9 @@ def _navigate_world(config: NavigateConfig) -> dict[str, Any]:
     loc = CorrelationLocalizer(encoder, net, rnrmap)
     locator = GoalLocator(loc, DEPTH_CHECK_WEIGHT if config.goal_check == "depth" else 0.0)
     grid = planning_grid(rnrmap)
+    views = config.goal_check == "views" or config.start == "views"
+    keyframes = map_keyframes(rnrmap, map_path(out, variant)) if views else None
+    index = None  # the keyframes' features, once the goal camera's intrinsics are known
     to_map = ground_truth_to_map(rnrmap.info, out / 'maps')  # the simulator's world -> the map's (referee only)
     kinect = KinectConfig(width=NAV_RESOLUTION[0], height=NAV_RESOLUTION[1])
     nav = NavigationConfig(max_steps=config.max_steps)
@@ -294,6 +334,13 @@ def _navigate_world(config: NavigateConfig) -> dict[str, Any]:
             confirm = GoalConfirmation(list(places[1:]), ViewMatcher(goal_obs.rgb, goal_obs.K))
         else:
             goal_cam_est, score = locator.locate(to_observation(goal_obs, mount))
+        goal_source = "heatmap"
+        if keyframes is not None and index is None:
+            index = KeyframeIndex(keyframes, goal_obs.K)
+        if config.goal_check == "views":
+            found = index.locate(goal_obs.rgb)
+            if found is not None:
+                goal_cam_est, goal_source = found.pose, f"keyframe {found.keyframe} ({found.inliers} inliers)"
         goal_true_cam = planar_pose((to_map @ goal_robot.jackal.T_world_camera()))
         goal_true = base_of(goal_true_cam, offset)
         localized_goal_error = float(np.hypot(*(base_of(goal_cam_est, offset)[:2] - goal_true[:2])))
@@ -306,6 +353,15 @@ def _navigate_world(config: NavigateConfig) -> dict[str, Any]:
                                   f"start={start_name} goal={goal_name} seed={ep_seed} {kinect.width}x{kinect.height}",
                            description=f"navigation episode {k}: {start_name} -> {goal_name} ({config.method})")
         robot = RecordingRobot(sim, out / "episodes" / f"{k:02d}.mcap", info)
+        prior = start_true_cam if config.method == "odometry" else None  # the baseline: dead reckoning
+        start_source = "true start" if config.method == "odometry" else "heatmap"
+        loop_robot: Any = robot
+        if config.start == "views":  # the first image looked up before the loop, which then gets that same frame
+            first = robot.observe()
+            loop_robot = FirstFrameTaken(robot, first)
+            found = index.locate(first.rgb)
+            if found is not None:
+                prior, start_source = found.pose, f"keyframe {found.keyframe} ({found.inliers} inliers)"
         truth_base: list[np.ndarray] = []  # the true base pose after each step
 
         def on_step(step, sim=sim, truth_base=truth_base, k=k, goal_true=goal_true,
@@ -325,8 +381,7 @@ def _navigate_world(config: NavigateConfig) -> dict[str, Any]:
             episode = Episode(goal_cam_est, base_of(goal_cam_est, offset), score, [], "goal_not_localized", [])
         else:
             tracker = make_tracker(config.method, loc, encoder, rnrmap, np.random.default_rng(ep_seed), config.depth_weight)
-            prior = start_true_cam if config.method == "odometry" else None  # the baseline: dead reckoning
-            episode = navigate(robot, tracker, grid, goal_cam_est, score, nav, prior, on_step, confirm)
+            episode = navigate(loop_robot, tracker, grid, goal_cam_est, score, nav, prior, on_step, confirm)
         robot.finish()
         loc_ms += [s.loc_ms for s in episode.steps]
         start_true = base_of(start_true_cam, offset)
@@ -334,6 +389,7 @@ def _navigate_world(config: NavigateConfig) -> dict[str, Any]:
         row = score_episode(k, start_name, goal_name, sim, world, start, goal, episode, goal_true, start_true,
                             truth_base, est_base)
         row["localized_goal_error_m"] = round(localized_goal_error, 3)
+        row["goal_source"], row["start_source"] = goal_source, start_source
         rows.append(row)
         truth_xy = np.array([start_true[:2]] + [t[:2] for t in truth_base])
         est_xy = np.array([e[:2] for e in est_base]) if est_base else np.zeros((0, 2))
@@ -385,7 +441,7 @@ def score_episode(k: int, start_name: str, goal_name: str, sim: SimRobot, world:
 
 CSV_COLUMNS = ("episode", "start", "goal", "success", "success_1m", "final_error_m", "goal_error_m", "goal_score",
                "path_length_m", "shortest_m", "spl", "steps", "collisions", "outcome", "lost_at_step",
-               "mean_loc_error_m", "replans", "localized_goal_error_m", "goal_visits", "goal_confirmed", "cause")
+               "mean_loc_error_m", "replans", "localized_goal_error_m", "goal_visits", "goal_confirmed", "goal_source", "start_source", "cause")
 
 
 def write_episodes_csv(path: Path, rows: list[dict[str, Any]]) -> None:
@@ -421,6 +477,7 @@ def summarize(config: NavigateConfig, rows: list[dict[str, Any]], loc_ms: list[f
         "max_steps": config.max_steps, "resolution": list(NAV_RESOLUTION),
         "goal": "oracle (ablation: the goal's true pose)" if config.oracle_goal else GOAL_LABELS[config.goal_check],
         "depth_weight": config.depth_weight if config.method == "rnrnav" else None,
+        "start": "true start (the baseline)" if config.method == "odometry" else START_LABELS[config.start],
         "localized_goal_error_m_median": round(float(np.median([r["localized_goal_error_m"] for r in rows])), 3),
         "checkpoints": [checkpoint_identity(d) for d in used_checkpoints(config.method)], "machine": machine(),
     }

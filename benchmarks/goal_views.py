@@ -9,6 +9,9 @@ from every 10th frame with ground-truth poses (kept in --work and reused), and g
 viewpoint (1.5 m in front, facing it) and 12 random views facing a wall 1-2 m ahead. Reported:
 - goal localization with the shipped rnrmap++ localizer: the best place of H within 0.5 m / 1 m of the
   truth, and one of the 5 places `--goal-check confirm` visits within 0.5 m;
+- goal localization among the map's keyframes (`--goal-check views`): the share of goal views matched to
+  a keyframe, and of all goal views the share placed within 0.5 m / 1 m (the heatmap's best place where
+  no keyframe matched), with the median error of the matched ones;
 - the view matcher (ORB + homography inliers): for each goal view, 4 views within about 0.15 m and
   4 degrees of it, and views of other places (more than 1 m away): the share of each accepted at several
   inlier bars, the largest count another place reached.
@@ -39,6 +42,7 @@ from workbench.localization.pose2d import planar_pose  # noqa: E402
 from workbench.mapping import BuildMapConfig, build_map  # noqa: E402
 from workbench.navigation.goal_confirmation import (CANDIDATE_SEPARATION_M, GOAL_CANDIDATES,  # noqa: E402
                                                     ViewMatcher)
+from workbench.navigation.goal_retrieval import KeyframeIndex, map_keyframes  # noqa: E402
 from workbench.navigation.methods import GoalLocator  # noqa: E402
 from workbench.navigation.navigator import to_observation  # noqa: E402
 from workbench.rnrmap.checkpoint import load_checkpoint, shipped  # noqa: E402
@@ -86,13 +90,14 @@ def main() -> None:
     args.work.mkdir(parents=True, exist_ok=True)
     encoder, _ = load_checkpoint(shipped("rnrmap++"))
     net, _ = load_localizer(args.localizer or shipped_localizer("rnrmap++"))
-    best, top, near, other = [], [], [], []
+    best, top, near, other, views, matched = [], [], [], [], [], []
     for name in args.worlds.split(","):
         world = make_world(name)
         path = survey_map(name, args.work)
         rnrmap = RNRMap.load(path)
         locator = GoalLocator(CorrelationLocalizer(encoder, net, rnrmap))
         to_map = ground_truth_to_map(rnrmap.info, path)
+        index = None
         rng = np.random.default_rng(7)
         goals = landmark_goals(world, radius_m=JackalConfig().radius_m) + wall_views(world, rng, 12)
         elsewhere = [(*world.sample_free(rng, 0.3), float(rng.uniform(-math.pi, math.pi))) for _ in range(10)]
@@ -106,6 +111,10 @@ def main() -> None:
             err = np.hypot(places[:, 0] - truth[0], places[:, 1] - truth[1])
             best.append(float(err[0]))
             top.append(float(err.min()))
+            index = index or KeyframeIndex(map_keyframes(rnrmap, path), obs.K)
+            found = index.locate(obs.rgb)
+            matched.append(found is not None)
+            views.append(float(np.hypot(*(found.pose[:2] - truth[:2]))) if found is not None else float(err[0]))
             matcher = ViewMatcher(obs.rgb, obs.K)
             for t in range(4):
                 p = (pose[0] + rng.normal(0, 0.15), pose[1] + rng.normal(0, 0.15), pose[2] + rng.normal(0, math.radians(4)))
@@ -115,12 +124,16 @@ def main() -> None:
                 if math.hypot(p[0] - pose[0], p[1] - pose[1]) > 1.0:
                     other.append(matcher.inliers(SimRobot(world, p, 20, KINECT).observe().rgb))
         print(f"{name}: {len(goals)} goal views", flush=True)
-    best_a, top_a, near_a, other_a = map(np.array, (best, top, near, other))
+    best_a, top_a, near_a, other_a, views_a, matched_a = map(np.array, (best, top, near, other, views, matched))
     result = {
         "worlds": args.worlds.split(","), "goal_views": len(best),
         "best_place_within_0.5m": round(float((best_a < 0.5).mean()), 3),
         "best_place_within_1m": round(float((best_a < 1.0).mean()), 3),
         f"one_of_{GOAL_CANDIDATES}_places_within_0.5m": round(float((top_a < 0.5).mean()), 3),
+        "views_matched": round(float(matched_a.mean()), 3),
+        "views_within_0.5m": round(float((views_a < 0.5).mean()), 3),
+        "views_within_1m": round(float((views_a < 1.0).mean()), 3),
+        "views_matched_median_error_m": round(float(np.median(views_a[matched_a])), 3) if matched_a.any() else None,
         "near_views": len(near_a), "other_places": len(other_a),
         "accepted": {str(b): {"near": round(float((near_a >= b).mean()), 3),
                               "other": round(float((other_a >= b).mean()), 4)} for b in BARS},

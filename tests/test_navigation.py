@@ -20,8 +20,12 @@ from recorders.sim.kinect import KinectConfig
 from recorders.sim.robot import SimRobot
 from recorders.sim.source import SimConfig, record_simulation
 from recorders.sim.worlds import make_world
+from recorders.session import topics
+from recorders.session.reader import SessionReader
 from workbench.localization.methods import OdometryOnly
 from workbench.localization.pose2d import planar_pose
+from workbench.navigation.goal_confirmation import MIN_INLIERS
+from workbench.navigation.goal_retrieval import KeyframeIndex, map_keyframes
 from workbench.navigation.navigator import NavigationConfig, base_of, camera_offset, navigate
 from workbench.navigation.planner import Planner
 from workbench.navigation.planning_grid import ROBOT_RADIUS_M, SAFETY_MARGIN_M, nearest_free, planning_grid
@@ -269,15 +273,19 @@ def test_episodes_on_a_map_from_recovered_poses_are_scored_in_that_map_s_world(l
 @pytest.mark.parametrize("check, goal, row", [
     ("depth", "localized goal image, depth check", "goal re-ranked by its depth (beside the protocol)"),
     ("confirm", "localized goal image, confirmed on arrival", "goal confirmed on arrival (beside the protocol)"),
+    ("views", "goal image found among the map's keyframes", "goal found among the map's keyframes (beside the protocol)"),
 ])
 def test_a_goal_check_beside_the_protocol_is_its_own_row_of_the_table(lab_survey, cli, tmp_path, check, goal, row):
     run = tmp_path / check
-    code, out, err = cli("navigate", "--world", "lab", "--method", "odometry", "--pairs", "1-2", "--survey", lab_survey,
+    code, out, err = cli("navigate", "--world", "lab", "--method", "odometry", "--pairs", "2-1", "--survey", lab_survey,
                          "--max-steps", "3", "--goal-check", check, "--no-rrd", "--out", run, "--json")
     assert code == 0, err
     assert json.loads(out)["goal"] == goal
     with open(run / "episodes.csv") as f:
-        assert int(next(csv.DictReader(f))["goal_visits"]) >= 1
+        episode = next(csv.DictReader(f))
+    assert int(episode["goal_visits"]) >= 1
+    if check == "views":  # the short survey faces the bookshelf: the goal is found in a keyframe, near its true place
+        assert episode["goal_source"].startswith("keyframe") and float(episode["localized_goal_error_m"]) < 0.3, episode
     assert cli("navigate-table", run, "--out", tmp_path / "t.md")[0] == 0
     assert row in (tmp_path / "t.md").read_text()
 
@@ -298,3 +306,70 @@ def test_the_filter_weighing_the_depth_scan_is_its_own_row_and_a_negative_weight
     assert "RNR-Nav, filter weighing the depth scan (beside the protocol) |" in (tmp_path / "t.md").read_text()
     code, _, err = cli("navigate", "--world", "lab", "--survey", lab_survey, "--depth-weight", "-1", "--out", tmp_path / "neg")
     assert code == 2 and "--depth-weight" in err and len(err.strip().splitlines()) == 1
+
+
+def _view(world, pose, seed):
+    robot = SimRobot(world, pose, seed, KinectConfig(width=160, height=120))
+    obs = robot.observe()
+    return obs, planar_pose(robot.jackal.T_world_camera())
+
+
+def test_a_goal_image_is_found_among_keyframes_and_placed_by_pnp_and_a_view_of_elsewhere_is_not():
+    """Keyframes around one of the lab's landmark views; a goal view 0.3 m behind and 8 degrees off one of
+    them is placed at its own pose (not the keyframe's), one of another part of the lab is not matched."""
+    world = make_world("lab")
+    (_, a), (_, b) = viewpoints(world)[2], viewpoints(world)[4]
+    frames = []
+    for k, (dx, dyaw) in enumerate([(0.0, 0.0), (0.4, 0.3), (-0.4, -0.3), (0.0, 0.6)]):
+        obs, pose = _view(world, (a[0] + dx * math.cos(a[2]), a[1] + dx * math.sin(a[2]), a[2] + dyaw), 10 + k)
+        frames.append((obs.rgb, obs.depth_mm, pose))
+    index = KeyframeIndex(frames, obs.K)
+    back = (a[0] - 0.3 * math.cos(a[2]), a[1] - 0.3 * math.sin(a[2]), a[2] + math.radians(8))
+    goal, truth = _view(world, back, 99)
+    found = index.locate(goal.rgb)
+    assert found is not None and found.keyframe == 0 and found.inliers >= MIN_INLIERS
+    assert np.hypot(*(found.pose[:2] - truth[:2])) < 0.12
+    assert abs(math.remainder(found.pose[2] - truth[2], 2 * math.pi)) < math.radians(4)
+    assert np.hypot(*(frames[0][2][:2] - truth[:2])) > 0.25  # so the keyframe's own pose would not have done
+    elsewhere, _ = _view(world, b, 98)
+    assert index.locate(elsewhere.rgb) is None
+
+
+def test_the_map_s_keyframes_are_its_session_s_frames_at_the_map_s_poses(lab_survey, tmp_path):
+    from workbench.mapping import BuildMapConfig, build_map
+    from workbench.rnrmap.mapfile import RNRMap
+
+    build_map(BuildMapConfig(lab_survey, tmp_path / "m.rnrmap", every=25, pose_source="ground_truth"))
+    rnrmap = RNRMap.load(tmp_path / "m.rnrmap")
+    frames = map_keyframes(rnrmap, tmp_path / "m.rnrmap")
+    assert len(frames) == rnrmap.info["frames"]
+    with SessionReader(lab_survey) as reader:
+        truth = reader.trajectory("ground_truth")
+    T = np.asarray(rnrmap.info["gravity"]["T"])
+    first = planar_pose(T @ truth.poses[0])
+    assert frames[0][1].dtype == np.uint16 and frames[0][0].shape[:2] == frames[0][1].shape
+    assert np.allclose(frames[0][2][:2], first[:2], atol=0.02)
+    gone = tmp_path / "gone.rnrmap"
+    rnrmap.info["session_path"] = str(tmp_path / "missing.mcap")
+    with pytest.raises(UserInputError, match="missing.mcap"):
+        map_keyframes(rnrmap, gone)
+
+
+def test_the_start_found_among_keyframes_is_its_own_row_and_not_for_the_baseline(lab_survey, cli, tmp_path):
+    run = tmp_path / "start"
+    code, out, err = cli("navigate", "--world", "lab", "--method", "rnrnav", "--pairs", "1-4", "--survey", lab_survey,
+                         "--max-steps", "2", "--start", "views", "--goal-check", "views", "--no-rrd", "--out", run, "--json")
+    assert code == 0, err
+    assert json.loads(out)["start"] == "the first image found among the map's keyframes"
+    with open(run / "episodes.csv") as f:
+        episode = next(csv.DictReader(f))
+    assert episode["start_source"].startswith("keyframe") and episode["goal_source"].startswith("keyframe"), episode
+    assert float(episode["mean_loc_error_m"]) < 0.3  # started where the keyframe put it, not at a look-alike place
+    with SessionReader(run / "episodes" / "00.mcap") as reader:  # the looked-up frame is recorded once
+        assert reader.topic_counts[topics.COLOR] == int(episode["steps"]) + 1
+    assert cli("navigate-table", run, "--out", tmp_path / "t.md")[0] == 0
+    assert ("RNR-Nav, started from the map's keyframes (beside the protocol), goal found among the map's keyframes "
+            "(beside the protocol) |") in (tmp_path / "t.md").read_text()
+    code, _, err = cli("navigate", "--world", "lab", "--method", "odometry", "--survey", lab_survey, "--start", "views",
+                       "--out", tmp_path / "odo")
+    assert code == 2 and "true start" in err and len(err.strip().splitlines()) == 1

@@ -32,14 +32,18 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--oracle-goal", action="store_true",
                    help="ablation, not the protocol: drive to the goal's true pose (the goal image is still localized "
                    "and its error reported), to tell goal localization apart from tracking and planning")
-    p.add_argument("--goal-check", choices=("none", "depth", "confirm"), default="none",
+    p.add_argument("--goal-check", choices=("none", "depth", "confirm", "views"), default="none",
                    help="beside the paper's protocol: depth re-ranks the heatmap's best placements of the goal image "
                    "by how its depth fits the map's occupancy; confirm drives to the heatmap's best places in turn "
-                   "and stops only where the robot's view matches the goal image (none: the best cell and heading "
-                   "of H, as the paper)")
+                   "and stops only where the robot's view matches the goal image; views looks the goal image up "
+                   "among the map's keyframes (ORB + homography, PnP on the keyframe's depth), the heatmap's best "
+                   "where none matches (none: the best cell and heading of H, as the paper)")
     p.add_argument("--depth-weight", type=float, default=0.0, metavar="W",
                    help="beside the paper: rnrnav's filter also weighs each particle by the depth image's likelihood "
                    "on the map's occupancy (as `localize --depth-weight`; 0: the heatmap alone)")
+    p.add_argument("--start", choices=("heatmap", "views"), default="heatmap",
+                   help="beside the paper: views starts the tracker where the first image is found among the map's "
+                   "keyframes (as --goal-check views finds the goal), the heatmap's global start where none matches")
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--no-rrd", action="store_true", help="do not write navigate.rrd")
     add_rerun_arguments(p, "write the episodes' recording here instead of RUN/navigate.rrd")
@@ -62,7 +66,7 @@ def run(args: argparse.Namespace) -> int:
     m = navigate_world(NavigateConfig(args.world, args.out, args.method, args.pairs, args.survey, args.pose_source,
                                       args.seed, args.max_steps, args.min_goal_score, args.oracle_goal,
                                       not args.no_rrd, args.force, progress=not args.json, rrd_path=args.rrd,
-                                      connect=check_connect(args.connect), goal_check=args.goal_check,
+                                      connect=check_connect(args.connect), goal_check=args.goal_check, start=args.start,
                                       depth_weight=args.depth_weight))
     print_result(args.json, m, lambda: (
         f"{m['method']} in {m['world']}: {m['episodes']} episodes, success {100 * m['success_rate']:.1f} % "

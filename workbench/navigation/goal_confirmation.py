@@ -41,11 +41,16 @@ class ViewMatcher:
         self.K = np.asarray(K, float)
         self.goal = self.orb.detectAndCompute(_grey(goal_rgb), None)
 
-    def correspondences(self, rgb: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Pixel pairs (n, 2) + (n, 2), goal image and this frame, that agree on one homography."""
+    def features(self, rgb: np.ndarray) -> tuple:
+        """A frame's ORB keypoints and descriptors, to match it against the goal image (once, or kept)."""
+        return self.orb.detectAndCompute(_grey(rgb), None)
+
+    def correspondences(self, rgb: np.ndarray | None, features: tuple | None = None) -> tuple[np.ndarray, np.ndarray]:
+        """Pixel pairs (n, 2) + (n, 2), goal image and this frame, that agree on one homography (`features`:
+        the frame's, from `features()`, where they were computed before)."""
         none = np.zeros((0, 2), np.float32)
         kg, dg = self.goal
-        kq, dq = self.orb.detectAndCompute(_grey(rgb), None)
+        kq, dq = features if features is not None else self.features(rgb)
         if dg is None or dq is None or len(kg) < 8 or len(kq) < 8:
             return none, none
         matches = cv2.BFMatcher(cv2.NORM_HAMMING, crossCheck=True).match(dg, dq)
@@ -65,15 +70,22 @@ class ViewMatcher:
     def matches(self, rgb: np.ndarray) -> bool:
         return self.inliers(rgb) >= self.min_inliers
 
-    def check(self, rgb: np.ndarray, depth_mm: np.ndarray) -> tuple[bool, np.ndarray | None]:
+    def check(self, rgb: np.ndarray, depth_mm: np.ndarray, features: tuple | None = None
+              ) -> tuple[bool, np.ndarray | None]:
         """(the views match, where the goal camera stands relative to this one): a planar pose (forward, left,
         turn) in this camera's frame from the matches lifted to 3-D through this frame's depth, PnP against the
         goal image (the two cameras share the Kinect's intrinsics); None when they do not match or PnP fails.
         One feature match serves both answers."""
-        pg, pq = self.correspondences(rgb)
+        matched, rel, _ = self.check_counted(rgb, depth_mm, features)
+        return matched, rel
+
+    def check_counted(self, rgb: np.ndarray | None, depth_mm: np.ndarray, features: tuple | None = None
+                      ) -> tuple[bool, np.ndarray | None, int]:
+        """`check`, and the number of homography inliers it decided on."""
+        pg, pq = self.correspondences(rgb, features)
         if len(pg) < self.min_inliers:
-            return False, None
-        return True, self._relative_pose(pg, pq, depth_mm)
+            return False, None, len(pg)
+        return True, self._relative_pose(pg, pq, depth_mm), len(pg)
 
     def _relative_pose(self, pg: np.ndarray, pq: np.ndarray, depth_mm: np.ndarray) -> np.ndarray | None:
         K = self.K
