@@ -23,9 +23,8 @@ CONFIRM = "+goal-confirmed"
 KEYFRAMES = "+goal-from-keyframes"
 DEPTH_FILTER = "+depth-scan"  # rnrnav's filter also weighing the depth scan (navigate --depth-weight)
 START_VIEWS = "+start-from-keyframes"  # the tracker started where the first image is found among the keyframes
-GOAL_VARIANTS = {ORACLE: "oracle goal (ablation)", DEPTH_CHECK: "goal re-ranked by its depth (beside the protocol)",
-                 CONFIRM: "goal confirmed on arrival (beside the protocol)",
-                 KEYFRAMES: "goal found among the map's keyframes (beside the protocol)"}
+GOAL_VARIANTS = {ORACLE: "oracle goal", DEPTH_CHECK: "goal re-ranked by its depth", CONFIRM: "goal confirmed on arrival",
+                 KEYFRAMES: "goal found among the map's keyframes"}
 
 
 def row_key(metrics: dict[str, Any]) -> str:
@@ -47,10 +46,13 @@ def row_name(key: str) -> tuple[str, list[float | None]]:
     depth = base.endswith(DEPTH_FILTER)
     base = base[: len(base) - len(DEPTH_FILTER)] if depth else base
     name, *paper = PAPER_TABLE_III.get(base, (base, None, None, None, None))
-    parts = (["filter weighing the depth scan (beside the protocol)"] if depth else []) + (
-        ["started from the map's keyframes (beside the protocol)"] if start else []) + (
-        [GOAL_VARIANTS[suffix]] if suffix else [])
-    return (", ".join([name, *parts]), [None] * 4) if parts else (name, paper)
+    parts = (["filter weighing the depth scan"] if depth else []) + (
+        ["started from the map's keyframes"] if start else []) + ([GOAL_VARIANTS[suffix]] if suffix else [])
+    if not parts:
+        return name, paper
+    beside = depth or start or suffix not in ("", ORACLE)
+    tag = "; ".join((["ablation"] if suffix == ORACLE else []) + (["beside the protocol"] if beside else []))
+    return f"{', '.join([name, *parts])} ({tag})", [None] * 4
 
 
 def read_run(run: Path) -> tuple[dict[str, Any], list[dict[str, str]]]:

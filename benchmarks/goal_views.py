@@ -11,7 +11,7 @@ viewpoint (1.5 m in front, facing it) and 12 random views facing a wall 1-2 m ah
   truth, and one of the 5 places `--goal-check confirm` visits within 0.5 m;
 - goal localization among the map's keyframes (`--goal-check views`): the share of goal views matched to
   a keyframe, and of all goal views the share placed within 0.5 m / 1 m (the heatmap's best place where
-  no keyframe matched), with the median error of the matched ones;
+  no keyframe matched), with the median error of the matched ones and their share within 0.5 m;
 - the view matcher (ORB + homography inliers): for each goal view, 4 views within about 0.15 m and
   4 degrees of it, and views of other places (more than 1 m away): the share of each accepted at several
   inlier bars, the largest count another place reached.
@@ -134,6 +134,7 @@ def main() -> None:
         "views_within_0.5m": round(float((views_a < 0.5).mean()), 3),
         "views_within_1m": round(float((views_a < 1.0).mean()), 3),
         "views_matched_median_error_m": round(float(np.median(views_a[matched_a])), 3) if matched_a.any() else None,
+        "views_matched_within_0.5m": round(float((views_a[matched_a] < 0.5).mean()), 3) if matched_a.any() else None,
         "near_views": len(near_a), "other_places": len(other_a),
         "accepted": {str(b): {"near": round(float((near_a >= b).mean()), 3),
                               "other": round(float((other_a >= b).mean()), 4)} for b in BARS},

@@ -368,8 +368,8 @@ def test_the_start_found_among_keyframes_is_its_own_row_and_not_for_the_baseline
     with SessionReader(run / "episodes" / "00.mcap") as reader:  # the looked-up frame is recorded once
         assert reader.topic_counts[topics.COLOR] == int(episode["steps"]) + 1
     assert cli("navigate-table", run, "--out", tmp_path / "t.md")[0] == 0
-    assert ("RNR-Nav, started from the map's keyframes (beside the protocol), goal found among the map's keyframes "
-            "(beside the protocol) |") in (tmp_path / "t.md").read_text()
+    assert ("RNR-Nav, started from the map's keyframes, goal found among the map's keyframes (beside the protocol) |"
+            in (tmp_path / "t.md").read_text())
     code, _, err = cli("navigate", "--world", "lab", "--method", "odometry", "--survey", lab_survey, "--start", "views",
                        "--out", tmp_path / "odo")
     assert code == 2 and "true start" in err and len(err.strip().splitlines()) == 1
