@@ -331,6 +331,8 @@ def test_a_goal_image_is_found_among_keyframes_and_placed_by_pnp_and_a_view_of_e
     assert np.hypot(*(found.pose[:2] - truth[:2])) < 0.12
     assert abs(math.remainder(found.pose[2] - truth[2], 2 * math.pi)) < math.radians(4)
     assert np.hypot(*(frames[0][2][:2] - truth[:2])) > 0.25  # so the keyframe's own pose would not have done
+    # the features' votes rank that keyframe first: a shortlist of one still finds it
+    assert KeyframeIndex(frames, obs.K, shortlist=1).locate(goal.rgb).keyframe == 0
     elsewhere, _ = _view(world, b, 98)
     assert index.locate(elsewhere.rgb) is None
 

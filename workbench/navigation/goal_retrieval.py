@@ -67,7 +67,8 @@ def map_keyframes(rnrmap: RNRMap, map_path: Path | str) -> list[tuple[np.ndarray
 
 # Keyframes checked in full (homography, PnP): those with the most votes of the goal's features, each voting
 # for the keyframes of its VOTE_NEIGHBOURS nearest descriptors among all of theirs (Hamming, at most
-# VOTE_MAX_DISTANCE bits). A full check costs about 30 ms a keyframe; a lab survey mapped every 10th frame has 800.
+# VOTE_MAX_DISTANCE bits). A full check costs tens of milliseconds a keyframe (all 802 of a lab survey mapped
+# every 10th frame took 30-37 s beside two other runs), the shortlist's about 1 s; on 4 lab goals both chose alike.
 SHORTLIST = 40
 VOTE_NEIGHBOURS = 8
 VOTE_MAX_DISTANCE = 64
