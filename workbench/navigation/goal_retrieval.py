@@ -22,7 +22,7 @@ import numpy as np
 from recorders.errors import UserInputError
 from recorders.session.reader import FrameConfig, SessionReader
 from workbench.localization.pose2d import compose, planar_pose
-from workbench.navigation.goal_confirmation import ViewMatcher
+from workbench.navigation.goal_confirmation import MIN_INLIERS, ViewMatcher
 from workbench.rnrmap.gravity import GravityAlignment
 from workbench.rnrmap.mapfile import RNRMap
 
@@ -78,9 +78,9 @@ class KeyframeIndex:
     """The map's keyframes with their features, for one camera (K): `locate` finds a goal image among them."""
 
     def __init__(self, frames: Iterable[tuple[np.ndarray, np.ndarray, np.ndarray]], K: np.ndarray,
-                 shortlist: int | None = SHORTLIST) -> None:
+                 shortlist: int | None = SHORTLIST, min_inliers: int = MIN_INLIERS) -> None:
         self.K = np.asarray(K, float)
-        self.shortlist = shortlist
+        self.shortlist, self.min_inliers = shortlist, min_inliers
         detector = ViewMatcher(np.zeros((8, 8, 3), np.uint8), self.K)  # the detector the goal's matcher uses
         self.keyframes = [Keyframe(np.asarray(pose, float), detector.features(rgb), depth_mm)
                           for rgb, depth_mm, pose in frames]
@@ -94,7 +94,7 @@ class KeyframeIndex:
     def locate(self, goal_rgb: np.ndarray) -> GoalMatch | None:
         """The goal camera's pose from the keyframe that shares the most homography inliers with it (at least
         the matcher's bar, and a PnP solution on its depth); None where no keyframe shows the goal's view."""
-        matcher = ViewMatcher(goal_rgb, self.K)
+        matcher = ViewMatcher(goal_rgb, self.K, self.min_inliers)
         best: GoalMatch | None = None
         for k in self.candidates(matcher.goal[1]):
             kf = self.keyframes[k]
