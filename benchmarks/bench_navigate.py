@@ -8,7 +8,10 @@ and the same number of actions:
 - the localization of one step of `rnrnav` (encode the frame, correlation in the window around the cloud,
   filter update): goal at most 40 ms median on 2 cores (the paper: 39.4 ms on the real Jackal's laptop);
 - the same for `rnrmap-optim` (the paper: 248 ms), reported as a ratio to rnrnav;
-- the rest of a step: rendering the simulated Kinect and planning (A* when it replans, the action otherwise).
+- the rest of a step: rendering the simulated Kinect and planning (A* when it replans, the action otherwise);
+- placing a goal image once per episode, on the five landmark views: the heatmap's best place (the protocol),
+  the look-up among the map's keyframes of `--goal-check views` (its shortlist of 40), and the same look-up
+  checking every keyframe, as ratios to the heatmap's time; and building the keyframes' features once per run.
 """
 
 from __future__ import annotations
@@ -35,8 +38,9 @@ from workbench.localization.checkpoint import load_localizer, shipped_localizer 
 from workbench.localization.localizer import CorrelationLocalizer  # noqa: E402
 from workbench.localization.pose2d import planar_pose  # noqa: E402
 from workbench.mapping import BuildMapConfig, build_map  # noqa: E402
-from workbench.navigation.methods import make_tracker  # noqa: E402
-from workbench.navigation.navigator import NavigationConfig, navigate  # noqa: E402
+from workbench.navigation.goal_retrieval import KeyframeIndex, map_keyframes  # noqa: E402
+from workbench.navigation.methods import GoalLocator, make_tracker  # noqa: E402
+from workbench.navigation.navigator import NavigationConfig, navigate, to_observation  # noqa: E402
 from workbench.navigation.planning_grid import planning_grid  # noqa: E402
 from workbench.rnrmap.checkpoint import load_checkpoint, shipped  # noqa: E402
 from workbench.rnrmap.mapfile import RNRMap  # noqa: E402
@@ -89,6 +93,38 @@ def run(method: str, variant: str, survey: Path, tmp: Path, steps: int) -> dict[
             "other_ms_per_step": (1000 * wall - sum(s.loc_ms for s in ep.steps) - sum(robot.observe_ms)) / len(ep.steps)}
 
 
+def goal_lookups(survey: Path, tmp: Path) -> dict[str, float]:
+    """Milliseconds to place each landmark's goal image: heatmap, keyframe shortlist, every keyframe."""
+    world = make_world("lab")
+    path = tmp / "rnrmappp.rnrmap"
+    if not path.exists():
+        build_map(BuildMapConfig(survey, path, shipped("rnrmap++"), every=10, overwrite=True))
+    rnrmap = RNRMap.load(path)
+    encoder, _ = load_checkpoint(shipped("rnrmap++"))
+    net, _ = load_localizer(shipped_localizer("rnrmap++"))
+    locator = GoalLocator(CorrelationLocalizer(encoder, net, rnrmap))
+    kinect = KinectConfig(width=NAV_RESOLUTION[0], height=NAV_RESOLUTION[1])
+    views = [SimRobot(world, pose, 500 + k, kinect) for k, (_, pose) in enumerate(viewpoints(world))]
+    frames = map_keyframes(rnrmap, path)
+    t0 = time.perf_counter()
+    index = KeyframeIndex(frames, views[0].observe().K)
+    build_ms = 1000 * (time.perf_counter() - t0)
+    every = KeyframeIndex(frames, views[0].observe().K, shortlist=None)
+    times: dict[str, list[float]] = {"heatmap": [], "shortlist": [], "every": []}
+    for robot in views:
+        obs = robot.observe()
+        for name, place in (("heatmap", lambda: locator.locate(to_observation(obs, robot.camera_mount()))),
+                            ("shortlist", lambda: index.locate(obs.rgb)), ("every", lambda: every.locate(obs.rgb))):
+            t0 = time.perf_counter()
+            with torch.no_grad():
+                place()
+            times[name].append(1000 * (time.perf_counter() - t0))
+    med = {k: float(np.median(v)) for k, v in times.items()}
+    return {"keyframes": len(frames), "features_build_ms": build_ms, "heatmap_ms_median": med["heatmap"],
+            "views_ms_median": med["shortlist"], "views_every_keyframe_ms_median": med["every"],
+            "views_over_heatmap": med["shortlist"] / med["heatmap"], "every_over_views": med["every"] / med["shortlist"]}
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--steps", type=int, default=40)
@@ -103,7 +139,8 @@ def main() -> None:
             record_simulation(SimConfig("lab", "survey", 40.0, 0, *NAV_RESOLUTION), survey)
         results = {"threads": torch.get_num_threads(),
                    "rnrnav": run("rnrnav", "rnrmap++", survey, tmp, args.steps),
-                   "rnrmap-optim": run("rnrmap-optim", "rnrmap", survey, tmp, args.steps)}
+                   "rnrmap-optim": run("rnrmap-optim", "rnrmap", survey, tmp, args.steps),
+                   "goal": goal_lookups(survey, tmp)}
     r, o = results["rnrnav"], results["rnrmap-optim"]
     results["optim_over_rnrnav"] = o["loc_ms_median"] / r["loc_ms_median"]
     results["goal_ms"] = GOAL_MS
@@ -115,6 +152,11 @@ def main() -> None:
               f"({x['steps']} steps)")
     print(f"rnrmap-optim / rnrnav: {results['optim_over_rnrnav']:.1f}x; goal for rnrnav: {GOAL_MS} ms "
           f"({'met' if r['loc_ms_median'] <= GOAL_MS else 'not met'})")
+    g = results["goal"]
+    print(f"goal image: heatmap {g['heatmap_ms_median']:.0f} ms, keyframe look-up {g['views_ms_median']:.0f} ms "
+          f"({g['views_over_heatmap']:.1f}x), every keyframe {g['views_every_keyframe_ms_median']:.0f} ms "
+          f"({g['every_over_views']:.1f}x the look-up); {g['keyframes']} keyframes' features built in "
+          f"{g['features_build_ms']:.0f} ms")
     if args.json:
         args.json.write_text(json.dumps(results, indent=2) + "\n")
 
