@@ -340,7 +340,7 @@ def _navigate_world(config: NavigateConfig) -> dict[str, Any]:
         if config.goal_check == "views":
             found = index.locate(goal_obs.rgb)
             if found is not None:
-                goal_cam_est, goal_source = found.pose, f"keyframe {found.keyframe} ({found.inliers} inliers)"
+                goal_cam_est, goal_source = found.pose, found.source
         goal_true_cam = planar_pose((to_map @ goal_robot.jackal.T_world_camera()))
         goal_true = base_of(goal_true_cam, offset)
         localized_goal_error = float(np.hypot(*(base_of(goal_cam_est, offset)[:2] - goal_true[:2])))
@@ -361,7 +361,7 @@ def _navigate_world(config: NavigateConfig) -> dict[str, Any]:
             loop_robot = FirstFrameTaken(robot, first)
             found = index.locate(first.rgb)
             if found is not None:
-                prior, start_source = found.pose, f"keyframe {found.keyframe} ({found.inliers} inliers)"
+                prior, start_source = found.pose, found.source
         truth_base: list[np.ndarray] = []  # the true base pose after each step
 
         def on_step(step, sim=sim, truth_base=truth_base, k=k, goal_true=goal_true,
@@ -441,7 +441,8 @@ def score_episode(k: int, start_name: str, goal_name: str, sim: SimRobot, world:
 
 CSV_COLUMNS = ("episode", "start", "goal", "success", "success_1m", "final_error_m", "goal_error_m", "goal_score",
                "path_length_m", "shortest_m", "spl", "steps", "collisions", "outcome", "lost_at_step",
-               "mean_loc_error_m", "replans", "localized_goal_error_m", "goal_visits", "goal_confirmed", "goal_source", "start_source", "cause")
+               "mean_loc_error_m", "replans", "localized_goal_error_m", "goal_visits", "goal_confirmed", "goal_source",
+               "start_source", "cause")
 
 
 def write_episodes_csv(path: Path, rows: list[dict[str, Any]]) -> None:

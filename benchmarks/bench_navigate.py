@@ -107,9 +107,9 @@ def goal_lookups(survey: Path, tmp: Path) -> dict[str, float]:
     views = [SimRobot(world, pose, 500 + k, kinect) for k, (_, pose) in enumerate(viewpoints(world))]
     frames = map_keyframes(rnrmap, path)
     t0 = time.perf_counter()
-    index = KeyframeIndex(frames, views[0].observe().K)
+    index = KeyframeIndex(frames, views[0].intrinsics.K)
     build_ms = 1000 * (time.perf_counter() - t0)
-    every = KeyframeIndex(frames, views[0].observe().K, shortlist=None)
+    every = KeyframeIndex(frames, views[0].intrinsics.K, shortlist=None)
     times: dict[str, list[float]] = {"heatmap": [], "shortlist": [], "every": []}
     for robot in views:
         obs = robot.observe()

@@ -111,7 +111,8 @@ def main() -> None:
             err = np.hypot(places[:, 0] - truth[0], places[:, 1] - truth[1])
             best.append(float(err[0]))
             top.append(float(err.min()))
-            index = index or KeyframeIndex(map_keyframes(rnrmap, path), obs.K)
+            if index is None:
+                index = KeyframeIndex(map_keyframes(rnrmap, path), obs.K)
             found = index.locate(obs.rgb)
             matched.append(found is not None)
             views.append(float(np.hypot(*(found.pose[:2] - truth[:2]))) if found is not None else float(err[0]))

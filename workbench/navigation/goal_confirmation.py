@@ -35,22 +35,16 @@ class ViewMatcher:
     matches, and the inliers of a homography between them. Both frames come from the same camera (K)."""
 
     def __init__(self, goal_rgb: np.ndarray, K: np.ndarray, min_inliers: int = MIN_INLIERS) -> None:
-        # small images (the navigation Kinect is 160 x 120): a low FAST threshold and a small patch
-        self.orb = cv2.ORB_create(500, fastThreshold=5, edgeThreshold=8, patchSize=15)
         self.min_inliers = min_inliers
         self.K = np.asarray(K, float)
-        self.goal = self.orb.detectAndCompute(_grey(goal_rgb), None)
-
-    def features(self, rgb: np.ndarray) -> tuple:
-        """A frame's ORB keypoints and descriptors, to match it against the goal image (once, or kept)."""
-        return self.orb.detectAndCompute(_grey(rgb), None)
+        self.goal = orb_features(goal_rgb)
 
     def correspondences(self, rgb: np.ndarray | None, features: tuple | None = None) -> tuple[np.ndarray, np.ndarray]:
         """Pixel pairs (n, 2) + (n, 2), goal image and this frame, that agree on one homography (`features`:
-        the frame's, from `features()`, where they were computed before)."""
+        the frame's, from `orb_features()`, where they were computed before)."""
         none = np.zeros((0, 2), np.float32)
         kg, dg = self.goal
-        kq, dq = features if features is not None else self.features(rgb)
+        kq, dq = features if features is not None else orb_features(rgb)
         if dg is None or dq is None or len(kg) < 8 or len(kq) < 8:
             return none, none
         matches = cv2.BFMatcher(cv2.NORM_HAMMING, crossCheck=True).match(dg, dq)
@@ -70,13 +64,12 @@ class ViewMatcher:
     def matches(self, rgb: np.ndarray) -> bool:
         return self.inliers(rgb) >= self.min_inliers
 
-    def check(self, rgb: np.ndarray, depth_mm: np.ndarray, features: tuple | None = None
-              ) -> tuple[bool, np.ndarray | None]:
+    def check(self, rgb: np.ndarray, depth_mm: np.ndarray) -> tuple[bool, np.ndarray | None]:
         """(the views match, where the goal camera stands relative to this one): a planar pose (forward, left,
         turn) in this camera's frame from the matches lifted to 3-D through this frame's depth, PnP against the
         goal image (the two cameras share the Kinect's intrinsics); None when they do not match or PnP fails.
         One feature match serves both answers."""
-        matched, rel, _ = self.check_counted(rgb, depth_mm, features)
+        matched, rel, _ = self.check_counted(rgb, depth_mm)
         return matched, rel
 
     def check_counted(self, rgb: np.ndarray | None, depth_mm: np.ndarray, features: tuple | None = None
@@ -117,6 +110,13 @@ class GoalConfirmation:
 
     alternatives: list[np.ndarray]
     matcher: ViewMatcher
+
+
+def orb_features(rgb: np.ndarray) -> tuple:
+    """A frame's ORB keypoints and descriptors, as every view match here uses them. Small images (the
+    navigation Kinect is 160 x 120): a low FAST threshold and a small patch."""
+    orb = cv2.ORB_create(500, fastThreshold=5, edgeThreshold=8, patchSize=15)
+    return orb.detectAndCompute(_grey(rgb), None)
 
 
 def _grey(rgb: np.ndarray) -> np.ndarray:

@@ -22,7 +22,7 @@ import numpy as np
 from recorders.errors import UserInputError
 from recorders.session.reader import FrameConfig, SessionReader
 from workbench.localization.pose2d import compose, planar_pose
-from workbench.navigation.goal_confirmation import MIN_INLIERS, ViewMatcher
+from workbench.navigation.goal_confirmation import MIN_INLIERS, ViewMatcher, orb_features
 from workbench.rnrmap.gravity import GravityAlignment
 from workbench.rnrmap.mapfile import RNRMap
 
@@ -30,7 +30,7 @@ from workbench.rnrmap.mapfile import RNRMap
 @dataclass
 class Keyframe:
     """One map frame as the goal is matched against it: its camera's planar pose on the map, its ORB
-    features (from the goal's matcher's detector) and its depth (mm)."""
+    features (as the goal's matcher computes them) and its depth (mm)."""
 
     pose: np.ndarray
     features: tuple
@@ -45,6 +45,11 @@ class GoalMatch:
     pose: np.ndarray
     keyframe: int
     inliers: int
+
+    @property
+    def source(self) -> str:
+        """How episodes.csv names where an image was placed from."""
+        return f"keyframe {self.keyframe} ({self.inliers} inliers)"
 
 
 def map_keyframes(rnrmap: RNRMap, map_path: Path | str) -> list[tuple[np.ndarray, np.ndarray, np.ndarray]]:
@@ -81,8 +86,7 @@ class KeyframeIndex:
                  shortlist: int | None = SHORTLIST, min_inliers: int = MIN_INLIERS) -> None:
         self.K = np.asarray(K, float)
         self.shortlist, self.min_inliers = shortlist, min_inliers
-        detector = ViewMatcher(np.zeros((8, 8, 3), np.uint8), self.K)  # the detector the goal's matcher uses
-        self.keyframes = [Keyframe(np.asarray(pose, float), detector.features(rgb), depth_mm)
+        self.keyframes = [Keyframe(np.asarray(pose, float), orb_features(rgb), depth_mm)
                           for rgb, depth_mm, pose in frames]
         self.described = [k for k, kf in enumerate(self.keyframes) if kf.features[1] is not None]
         self.bank = cv2.BFMatcher(cv2.NORM_HAMMING)  # every keyframe's descriptors, one image each
