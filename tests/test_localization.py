@@ -12,7 +12,7 @@ from workbench.localization.correlation import KeySpectrum, correlate_direct, co
 from workbench.localization.heatmap import Heatmap
 from workbench.localization.particle_filter import (FilterConfig, MotionNoise, sample_motion, systematic_resample,
                                                     weighted_mean)
-from workbench.localization.pose2d import between, compose, egocentric, planar_pose
+from workbench.localization.pose2d import between, compose, egocentric, planar_pose, wrap_angle
 from workbench.localization.replay import Replay, frames_to_recover, kidnapped
 from workbench.rnrmap.config import GridConfig
 from workbench.rnrmap.registration import MapFrame
@@ -83,6 +83,11 @@ def test_motion_model_is_centred_on_the_odometry_and_spreads_with_distance():
     assert far[:, :2].std(0).sum() > 2 * moved[:, :2].std(0).sum()
     back = sample_motion(start, np.array([-0.5, 0, 0]), MotionNoise(0.01, 0.01, 0.01, 0.01), rng)
     assert np.allclose(back[:, :2].mean(0), [1.0, 0.5], atol=0.02)  # backwards is not half a turn
+    # the camera 0.12 m ahead of the axle, the robot turning 17 deg on the spot (every 6th frame): the
+    # camera slides 3.5 cm sideways; the heading must spread like a 17-degree turn's, not a 90-degree one's
+    turn = sample_motion(start, np.array([-0.005, -0.035, -0.3]), MotionNoise(0.05, 0.05, 0.05, 0.05), rng)
+    spread = np.std(wrap_angle(turn[:, 2] - (math.pi / 2 - 0.3)))
+    assert spread < math.radians(6)
 
 
 def test_systematic_resampling_and_the_circular_mean():

@@ -81,28 +81,24 @@ def particle_count(free_area_m2: float, cfg: FilterConfig = FilterConfig()) -> i
 
 
 def sample_motion(particles: np.ndarray, d: np.ndarray, noise: MotionNoise, rng: np.random.Generator) -> np.ndarray:
-    """Each particle moved by the odometry increment d = (dx, dy, dyaw) (in the previous pose's frame),
-    decomposed into rot1, trans, rot2 and perturbed as in sample_motion_model_odometry."""
+    """Each particle moved by the odometry increment d = (dx, dy, dyaw) (in the previous pose's frame), the
+    increment perturbed in that frame: heading sd sqrt(alpha1 dyaw^2 + alpha2 trans^2), each translation
+    axis sd sqrt(alpha3 trans^2 + alpha4 dyaw^2). Not sample_motion_model_odometry's rot1-trans-rot2
+    decomposition: the pose tracked is the camera's, which sits ahead of the axle, so a turn on the spot
+    moves it a few centimetres sideways; the decomposition reads that as a 90-degree rot1 and spread the
+    heading by about 30 degrees per 17-degree turn (on the Jackal's mount, every 6th frame)."""
     n = len(particles)
     trans = math.hypot(d[0], d[1])
-    rot1 = math.atan2(d[1], d[0]) if trans > 1e-3 else 0.0
-    backwards = abs(wrap_angle(rot1)) > math.pi / 2
-    if backwards:  # driving backwards: the noise of a small rot1, not of half a turn
-        rot1 = float(wrap_angle(rot1 + math.pi))
-        trans = -trans
-    rot2 = float(wrap_angle(d[2] - rot1))
     a = noise
-    sd_r1 = math.sqrt(a.alpha1 * rot1 ** 2 + a.alpha2 * trans ** 2)
-    sd_t = math.sqrt(a.alpha3 * trans ** 2 + a.alpha4 * (rot1 ** 2 + rot2 ** 2))
-    sd_r2 = math.sqrt(a.alpha1 * rot2 ** 2 + a.alpha2 * trans ** 2)
-    r1 = rot1 + rng.normal(0, sd_r1, n)
-    t = trans + rng.normal(0, sd_t, n)
-    r2 = rot2 + rng.normal(0, sd_r2, n)
+    sd_yaw = math.sqrt(a.alpha1 * d[2] ** 2 + a.alpha2 * trans ** 2 + a.min_yaw_rad ** 2)
+    sd_t = math.sqrt(a.alpha3 * trans ** 2 + a.alpha4 * d[2] ** 2 + a.min_xy_m ** 2)
+    dx = d[0] + rng.normal(0, sd_t, n)
+    dy = d[1] + rng.normal(0, sd_t, n)
+    c, s = np.cos(particles[:, 2]), np.sin(particles[:, 2])
     out = particles.copy()
-    heading = particles[:, 2] + r1
-    out[:, 0] += t * np.cos(heading) + rng.normal(0, a.min_xy_m, n)
-    out[:, 1] += t * np.sin(heading) + rng.normal(0, a.min_xy_m, n)
-    out[:, 2] = wrap_angle(heading + r2 + rng.normal(0, a.min_yaw_rad, n))
+    out[:, 0] += c * dx - s * dy
+    out[:, 1] += s * dx + c * dy
+    out[:, 2] = wrap_angle(particles[:, 2] + d[2] + rng.normal(0, sd_yaw, n))
     return out
 
 
