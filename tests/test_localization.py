@@ -120,7 +120,7 @@ class FakeLocalizer:
     def __init__(self, frame: MapFrame) -> None:
         self.frame = frame
         self.where = (0.0, 0.0, 0.0)
-        self.decoy: tuple[float, float, float] | None = None  # a look-alike place, matching better than the truth
+        self.decoy: tuple[float, float, float] | None = None  # a look-alike place, matching 9 logits better than the truth
 
     def encode(self, *args):
         return None
@@ -128,7 +128,7 @@ class FakeLocalizer:
     def global_heatmap(self, query):
         H = _peak(self.frame, self.where)
         if self.decoy is not None:
-            H.logits = torch.maximum(H.logits, _peak(self.frame, self.decoy, height=18.0).logits)
+            H.logits = torch.maximum(H.logits, _peak(self.frame, self.decoy, height=21.0).logits)
         return H
 
     def window_heatmap(self, query, lo, hi, yaw, half):
