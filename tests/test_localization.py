@@ -31,6 +31,9 @@ def test_fft_and_window_correlation_give_the_direct_grouped_conv2d_scores():
         ref = direct[:, iu:u0 + 14, iv:v0 + 11]
         assert torch.allclose(win[:, iu - u0:iu - u0 + ref.shape[1], iv - v0:iv - v0 + ref.shape[2]], ref,
                               atol=1e-3 * direct.abs().max())
+    for u0, v0 in ((90, 20), (-60, 5)):  # wholly beyond the edge (a cloud that drifted off a narrow map)
+        win = correlate_window(key, query, u0, v0, 14, 11)
+        assert win.shape == (9, 14, 11) and not win.any()  # its placements overlap no key cell
 
 
 def test_a_frame_registered_egocentrically_and_rotated_matches_its_own_world_map(sample_session):

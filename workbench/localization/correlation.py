@@ -47,6 +47,8 @@ def correlate_window(key: torch.Tensor, query: torch.Tensor, u0: int, v0: int, s
     h = q // 2
     lo_u, lo_v = u0 - h, v0 - h
     hi_u, hi_v = u0 + size_u - 1 - h + q, v0 + size_v - 1 - h + q  # exclusive
-    patch = key[:, max(lo_u, 0): min(hi_u, U), max(lo_v, 0): min(hi_v, V)]
-    patch = F.pad(patch, (max(0, -lo_v), max(0, hi_v - V), max(0, -lo_u), max(0, hi_u - U)))
+    au, bu, av, bv = max(lo_u, 0), min(hi_u, U), max(lo_v, 0), min(hi_v, V)  # the reach inside the key
+    if bu <= au or bv <= av:  # a window wholly off the map (a cloud that drifted off it) touches no key cell
+        return query.new_zeros(query.shape[0], size_u, size_v)
+    patch = F.pad(key[:, au:bu, av:bv], (av - lo_v, hi_v - bv, au - lo_u, hi_u - bu))
     return F.conv2d(patch[None], query)[0]

@@ -62,7 +62,8 @@ class CorrelationLocalizer:
         v0 = int(math.floor((lo_xy[1] - self.frame.origin_y) / s)) - 1
         u1 = int(math.ceil((hi_xy[0] - self.frame.origin_x) / s)) + 2
         v1 = int(math.ceil((hi_xy[1] - self.frame.origin_y) / s)) + 2
-        u0, v0, u1, v1 = max(u0, 0), max(v0, 0), min(max(u1, u0 + 1), U), min(max(v1, v0 + 1), V)
+        u0, v0 = min(max(u0, 0), U - 1), min(max(v0, 0), V - 1)  # a cloud that drifted off the map: its edge
+        u1, v1 = min(max(u1, u0 + 1), U), min(max(v1, v0 + 1), V)
         step = 2 * math.pi / self.R
         n_bins = min(self.R, 2 * int(math.ceil(half_width_yaw / step)) + 3)
         r0 = int(math.floor(centre_yaw / step)) - n_bins // 2
