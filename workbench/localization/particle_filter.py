@@ -19,13 +19,13 @@ MAX_PARTICLES = 500  # the paper's
 
 @dataclass(frozen=True)
 class MotionNoise:
-    """The odometry motion model of Probabilistic Robotics (AMCL's 'diff' model): alpha1 rotation from
-    rotation, alpha2 rotation from translation, alpha3 translation from translation, alpha4 translation
-    from rotation; plus a floor so a standing robot's cloud keeps some spread. AMCL's 0.2 let the cloud
-    spread 45 % of each step's travel. 0.05 tracked best on a held-out training apartment (tune_30) with
-    the rot1-trans-rot2 model, and again with the frame-local one (sample_motion) on held-out apartments
-    31-36 (two seeds each, global start, every 6th frame): mean RR 69.0 % against 70.0 % at 0.02 and
-    64.7 % at 0.1 (10 of 12 runs)."""
+    """The noise of Probabilistic Robotics' odometry motion model (AMCL's alpha1..alpha4, applied in the
+    previous pose's frame by sample_motion): alpha1 rotation from rotation, alpha2 rotation from
+    translation, alpha3 translation from translation, alpha4 translation from rotation; plus a floor so a
+    standing robot's cloud keeps some spread. AMCL's 0.2 let the cloud spread 45 % of each step's travel.
+    0.05 tracked best on a held-out training apartment (tune_30) with the rot1-trans-rot2 model, and again
+    with the frame-local one on held-out apartments 31-36 (two seeds each, global start, every 6th frame):
+    mean RR 69.0 % against 70.0 % at 0.02 and 64.7 % at 0.1 (10 of 12 runs)."""
 
     alpha1: float = 0.05
     alpha2: float = 0.05
@@ -89,8 +89,8 @@ def sample_motion(particles: np.ndarray, d: np.ndarray, noise: MotionNoise, rng:
     increment perturbed in that frame: heading sd sqrt(alpha1 dyaw^2 + alpha2 trans^2), each translation
     axis sd sqrt(alpha3 trans^2 + alpha4 dyaw^2). Not sample_motion_model_odometry's rot1-trans-rot2
     decomposition: the pose tracked is the camera's, which sits ahead of the axle, so a turn on the spot
-    moves it a few centimetres sideways; the decomposition reads that as a 90-degree rot1 and spread the
-    heading by about 30 degrees per 17-degree turn (on the Jackal's mount, every 6th frame)."""
+    moves it a few centimetres sideways; the decomposition read that as a 90-degree rot1 and spread the
+    heading by about 29 degrees per 17-degree turn (on the Jackal's mount, every 6th frame)."""
     n = len(particles)
     trans = math.hypot(d[0], d[1])
     a = noise
