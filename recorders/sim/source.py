@@ -31,7 +31,7 @@ ODOM_HZ = 50
 
 @dataclass(frozen=True)
 class SimConfig:
-    world: str = "lab"  # lab, corridor or apartment:SEED
+    world: str = "lab"  # lab, corridor, apartment:SEED or hallway:SEED
     route: str = "survey"
     seconds: float | None = 60.0  # None: drive the route's tour once (survey, landmarks) and stop when it ends
     seed: int = 0

@@ -15,7 +15,7 @@ def register(sub: argparse._SubParsersAction) -> None:
                        description="Simulated Jackal + Kinect v1 in indoor worlds.")
     kinds = p.add_subparsers(dest="sim_command", required=True, metavar="COMMAND")
     r = kinds.add_parser("record", help="drive a route and record a session like the real robot")
-    r.add_argument("--world", default="lab", help="lab, corridor or apartment:SEED (training data)")
+    r.add_argument("--world", default="lab", help="lab, corridor, apartment:SEED or hallway:SEED (training data)")
     r.add_argument("--route", default="survey", choices=("survey", "random", "landmarks"))
     r.add_argument("--out", type=Path, required=True)
     r.add_argument("--seconds", type=positive_number("a number of simulated seconds"), default=60.0, help="simulated seconds")
