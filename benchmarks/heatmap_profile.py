@@ -24,9 +24,7 @@ import numpy as np
 REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO))
 
-from workbench.localization.checkpoint import load_localizer, shipped_localizer  # noqa: E402
-from workbench.localization.localizer import CorrelationLocalizer  # noqa: E402
-from workbench.localization.replay import LocalizeConfig, load_resources, read_replay  # noqa: E402
+from benchmarks.heatmap_quality import localizer_on  # noqa: E402
 
 SIDEWAYS_STEP_M = 0.25
 
@@ -62,11 +60,7 @@ def main() -> None:
     ap.add_argument("--localizer", type=Path, help="localizer checkpoint (default: the shipped one of the map's encoder)")
     ap.add_argument("--json", type=Path)
     args = ap.parse_args()
-    cfg = LocalizeConfig(args.drive, args.map, Path("unused"), every=args.every)
-    rnrmap, gravity, encoder, described = load_resources(cfg)
-    replay = read_replay(cfg, gravity, rnrmap)
-    net, _ = load_localizer(args.localizer or shipped_localizer(described["variant"]))
-    loc = CorrelationLocalizer(encoder, net, rnrmap)
+    loc, replay, _ = localizer_on(args.drive, args.map, args.localizer, args.every)
     start, end = np.array(args.line[:2]), np.array(args.line[2:])
     frames = []
     for k in args.frames:

@@ -54,13 +54,18 @@ def with_depth(H, scan: DepthScan, obs, weight: float, top: int = DEPTH_TOP):
     return dataclasses.replace(H, logits=torch.from_numpy(combined.reshape(lp.shape)))
 
 
-def score_drive(drive: Path, map_path: Path, localizer: Path | None, every: int,
-                depth_weight: float = 0.0, unseen_m: float | None = SIGMA_M) -> list[dict[str, float]]:
+def localizer_on(drive: Path, map_path: Path, localizer: Path | None, every: int):
+    """(CorrelationLocalizer on the map, the drive's replay of every n-th frame, the map), as `localize` loads them."""
     cfg = LocalizeConfig(drive, map_path, Path("unused"), every=every)
     rnrmap, gravity, encoder, described = load_resources(cfg)
     replay = read_replay(cfg, gravity, rnrmap)
     net, _ = load_localizer(localizer or shipped_localizer(described["variant"]))
-    loc = CorrelationLocalizer(encoder, net, rnrmap)
+    return CorrelationLocalizer(encoder, net, rnrmap), replay, rnrmap
+
+
+def score_drive(drive: Path, map_path: Path, localizer: Path | None, every: int,
+                depth_weight: float = 0.0, unseen_m: float | None = SIGMA_M) -> list[dict[str, float]]:
+    loc, replay, rnrmap = localizer_on(drive, map_path, localizer, every)
     scan = DepthScan(rnrmap, unseen_m=unseen_m) if depth_weight > 0 else None
     rows = []
     for obs, truth in zip(replay.observations, replay.truth):

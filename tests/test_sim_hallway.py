@@ -6,11 +6,12 @@ import cv2
 import numpy as np
 import pytest
 
+from recorders.sim.jackal import JackalConfig
 from recorders.sim.worlds import make_world
 from recorders.sim.worlds.hallway import make_hallway
 from workbench.rnrmap.leakage import EVALUATION_WORLDS
 
-ROBOT_RADIUS_M = 0.25
+ROBOT_RADIUS_M = JackalConfig().radius_m  # what the routes drive
 SEEDS = range(8)
 
 
