@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import dataclasses
+import math
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -17,6 +19,7 @@ from recorders.progress import progress
 from workbench.rnrmap.camera import standardize
 from workbench.rnrmap.checkpoint import load_checkpoint, model_hash, shipped
 from workbench.rnrmap.gravity import GravityAlignment, session_alignment, world_points
+from workbench.rnrmap.wall_alignment import MIN_STRENGTH, turn_about_z, wall_direction
 from workbench.truth_frame import fit_ground_truth
 from workbench.rnrmap.mapfile import OCC_FREE, OCC_OCCUPIED, RNRMap
 from workbench.rnrmap.model import RNRMapModel
@@ -39,6 +42,7 @@ class BuildMapConfig:
     progress: bool = False
     connect: str | None = None  # also stream the map view to the Rerun viewer at this address
     refine_steps: int = 0  # > 0: the codes fitted to the frames by rendering (workbench.rnrmap.refinement)
+    align_walls: bool = False  # turn the world about z so the walls run along the grid (wall_alignment.py)
 
 
 @dataclass
@@ -51,18 +55,24 @@ class BuildMapResult:
     gravity: dict[str, Any]
     points_outside_share: float  # depth points that fell outside the map's extent (dropped from M and occupancy)
     refinement: dict[str, Any] | None = None
+    walls: dict[str, Any] | None = None  # with --align-walls: the direction found and whether the world was turned
 
     def to_dict(self) -> dict[str, Any]:
         return {"path": str(self.path), "frames": self.frames, "cells_observed": self.cells_observed,
                 "wall_s": round(self.wall_s, 3), "ms_per_frame": round(self.ms_per_frame, 2),
                 "gravity": {k: v for k, v in self.gravity.items() if k != "T"},
-                "points_outside_share": round(self.points_outside_share, 4), "refinement": self.refinement}
+                "points_outside_share": round(self.points_outside_share, 4), "refinement": self.refinement,
+                "walls": self.walls}
 
     def warnings(self) -> list[str]:
+        out = []
         if self.points_outside_share > 0.01:
-            return [f"{100 * self.points_outside_share:.1f} % of the depth points lie outside the map's "
-                    f"extent and are not in it"]
-        return []
+            out.append(f"{100 * self.points_outside_share:.1f} % of the depth points lie outside the map's "
+                       f"extent and are not in it")
+        if self.walls is not None and not self.walls["turned"]:
+            out.append(f"--align-walls: no dominant wall direction (agreement {self.walls['strength']:.2f} < "
+                       f"{MIN_STRENGTH}, {self.walls['normals']} wall normals): the world was not turned")
+        return out
 
 
 def load_model(model: Path | None, variant: str = "rnrmap++") -> tuple[RNRMapModel, dict[str, Any]]:
@@ -157,6 +167,9 @@ def build_map(config: BuildMapConfig) -> BuildMapResult:
     if not frames:
         raise UserInputError(config.session, f"no RGB-D frames with a {source!r} pose")
     alignment = session_alignment(frames, config.gravity, config.session)
+    walls = None
+    if config.align_walls:
+        alignment, walls = with_walls_on_grid(alignment, aligned(frames, alignment))
     frames = aligned(frames, alignment)
     points = np.concatenate([world_points(depth, K, T) for _, depth, K, T in frames])
     cams = [T[:3, 3] for *_, T in frames]
@@ -187,7 +200,20 @@ def build_map(config: BuildMapConfig) -> BuildMapResult:
         rerun_bridge.log_trajectory(rec, source, np.array(cams))
         rerun_bridge.close(rec)
     return BuildMapResult(out, len(frames), int((N > 0).sum()), time.perf_counter() - t0, 1000 * spent / len(frames),
-                          alignment.to_dict(), outside_share(points, frame), refinement)
+                          alignment.to_dict(), outside_share(points, frame), refinement, walls)
+
+
+def with_walls_on_grid(alignment: GravityAlignment, frames: list[tuple]) -> tuple[GravityAlignment, dict[str, Any]]:
+    """The alignment turned about z so the walls the (gravity-aligned) frames see run along x and y, and what
+    was found; the alignment as it was where no wall direction stands out."""
+    wd = wall_direction(frames)
+    found = {"yaw_deg": round(math.degrees(wd.yaw_rad), 3), "strength": round(wd.strength, 3),
+             "normals": wd.normals, "turned": wd.found}
+    if not wd.found:
+        return alignment, found
+    turned = dataclasses.replace(alignment, T=turn_about_z(-wd.yaw_rad) @ alignment.T,
+                                 walls_yaw_deg=alignment.walls_yaw_deg - math.degrees(wd.yaw_rad))
+    return turned, found
 
 
 def pca_rgb(M: torch.Tensor, N: torch.Tensor) -> np.ndarray:

@@ -38,6 +38,9 @@ def register(sub: argparse._SubParsersAction) -> None:
     b.add_argument("--pose-source", default="auto", help="ground_truth, a recovered source, or auto")
     b.add_argument("--gravity", choices=("auto", "keep"), default="auto",
                    help="auto: find up and the floor from the data; keep: the poses are already z-up, floor at 0")
+    b.add_argument("--align-walls", action="store_true",
+                   help="turn the world about z so the walls the depth images see run along the grid's axes "
+                   "(for recovered poses, whose odometry frame is turned however the robot started)")
     b.add_argument("--refine", type=int, default=0, metavar="STEPS",
                    help="then fit the map's codes to its frames by rendering them, STEPS steps (decoder frozen; "
                    "about 0.4 s a step on 2 cores); 0: the encoder's map as built")
@@ -70,13 +73,15 @@ def run_build(args: argparse.Namespace) -> int:
     rrd = args.rrd or (args.out.with_suffix(".rrd") if args.serve or args.connect else None)
     result = build_map(BuildMapConfig(args.session, args.out, args.model, args.every, args.pose_source, rrd,
                                       args.force, gravity=args.gravity, progress=not args.json,
-                                      connect=check_connect(args.connect), refine_steps=args.refine))
+                                      connect=check_connect(args.connect), refine_steps=args.refine,
+                                      align_walls=args.align_walls))
     for line in result.warnings():
         print(f"rnrnav: warning: {args.session}: {line}", file=sys.stderr)
     g = result.gravity
     print_result(args.json, result.to_dict(), lambda: (
         f"wrote {result.path}: {result.frames} frames, {result.cells_observed} cells observed, "
         f"{result.ms_per_frame:.1f} ms per frame; gravity {g['method']} (tilt {g['tilt_deg']:.1f} deg)"
+        + (f"; walls turned {g['walls_yaw_deg']:+.1f} deg onto the grid" if g.get("walls_yaw_deg") else "")
         + (f"; codes refined {r['steps']} steps in {r['wall_s']:.0f} s (crop PSNR {r['first_psnr']:.1f} -> "
            f"{r['last_psnr']:.1f} dB)" if (r := result.refinement) else "")))
     serve_if_asked(args, rrd)

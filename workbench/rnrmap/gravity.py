@@ -39,18 +39,19 @@ class GravityAlignment:
     method: str  # "estimated", "level" (source already z-up: floor shift only) or "kept" (told so)
     tilt_deg: float  # angle between the source's z axis and the estimated up
     floor_points_share: float
+    walls_yaw_deg: float = 0.0  # the turn about z T includes, so the walls run along the grid (--align-walls)
 
     def apply(self, T_world_camera: np.ndarray) -> np.ndarray:
         return self.T @ T_world_camera
 
     def to_dict(self) -> dict[str, Any]:
         return {"T": self.T.tolist(), "method": self.method, "tilt_deg": round(self.tilt_deg, 3),
-                "floor_points_share": round(self.floor_points_share, 4)}
+                "floor_points_share": round(self.floor_points_share, 4), "walls_yaw_deg": round(self.walls_yaw_deg, 3)}
 
     @classmethod
     def from_dict(cls, data: dict[str, Any]) -> "GravityAlignment":
         return cls(np.asarray(data["T"], dtype=np.float64), str(data["method"]), float(data["tilt_deg"]),
-                   float(data["floor_points_share"]))
+                   float(data["floor_points_share"]), float(data.get("walls_yaw_deg", 0.0)))
 
     @classmethod
     def identity(cls) -> "GravityAlignment":
