@@ -130,3 +130,18 @@ def test_rotation_between_takes_a_to_b():
         R = rotation_between(a, b)
         assert np.allclose(R @ (a / np.linalg.norm(a)), b / np.linalg.norm(b), atol=1e-9)
         assert np.isclose(np.linalg.det(R), 1.0)
+
+
+def test_a_level_survey_whose_floor_is_a_quarter_of_its_points_stays_level(tmp_path, cli):
+    """A 4 s lab survey, every 3rd frame: the floor holds 23 % of the depth points. 300 fixed RANSAC draws
+    missed it and took a plane tilted 5 degrees (9 % of the points) for the floor, turning the whole map."""
+    from recorders.sim.source import SimConfig, record_simulation
+
+    session = tmp_path / "lab.mcap"
+    record_simulation(SimConfig("lab", "survey", 4.0, 0, 160, 120), session)
+    code, text, err = cli("build-map", session, "--every", "3", "--pose-source", "ground_truth",
+                          "--out", tmp_path / "lab.rnrmap", "--json")
+    assert code == 0, err
+    g = json.loads(text)["gravity"]
+    assert g["method"] == "level" and g["tilt_deg"] < 1.0, g
+    assert g["floor_points_share"] > 0.15

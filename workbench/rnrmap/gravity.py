@@ -28,7 +28,9 @@ MIN_CAMERA_AGREEMENT = 0.5  # |mean of the cameras' up vectors|: below this they
 PLANE_INLIER_M = 0.03
 MIN_PLANE_SHARE = 0.05  # the level plane must hold this share of the points
 MIN_FLOOR_SHARE = 0.01  # the floor band must hold this share of the points
-RANSAC_ITERATIONS = 300
+RANSAC_ITERATIONS = 300  # at least; more until the best plane so far would have been found (RANSAC_CONFIDENCE)
+RANSAC_MAX_ITERATIONS = 5000  # about 0.3 s on 20,000 points
+RANSAC_CONFIDENCE = 0.999  # chance that a plane holding the best plane's share of the points was sampled once
 
 
 @dataclass(frozen=True)
@@ -75,7 +77,12 @@ def _level_plane_normal(points: np.ndarray, up0: np.ndarray, rng: np.random.Gene
     n_pts = len(points)
     best, best_count = None, 0
     cos45 = math.cos(math.radians(45))
-    for _ in range(RANSAC_ITERATIONS):
+    # A fixed 300 draws missed a floor holding 23 % of the points (a 4 s survey: 3 % of draws hit three floor
+    # points) and settled on a plane tilted 5 degrees holding 9 %: draw until a plane as good as the best
+    # one so far would have been drawn with RANSAC_CONFIDENCE, so a better one is not missed either.
+    needed, it = RANSAC_ITERATIONS, 0
+    while it < min(needed, RANSAC_MAX_ITERATIONS):
+        it += 1
         p = points[rng.choice(n_pts, 3, replace=False)]
         n = np.cross(p[1] - p[0], p[2] - p[0])
         norm = np.linalg.norm(n)
@@ -89,6 +96,8 @@ def _level_plane_normal(points: np.ndarray, up0: np.ndarray, rng: np.random.Gene
         count = int((np.abs((points - p[0]) @ n) < PLANE_INLIER_M).sum())
         if count > best_count:
             best, best_count = (n, p[0]), count
+            w3 = (count / n_pts) ** 3
+            needed = max(RANSAC_ITERATIONS, math.ceil(math.log(1 - RANSAC_CONFIDENCE) / math.log1p(-w3))) if w3 < 1 else 0
     if best is None or best_count < MIN_PLANE_SHARE * n_pts:
         return None
     n, p0 = best
