@@ -39,7 +39,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--kidnap-at", type=float, metavar="T", help="teleport the robot once, T seconds into the run")
     p.add_argument("--recovery", choices=RECOVERIES, default="inject",
                    help="the filters, when another place matches much better: inject particles there after 3 "
-                   "frames, or test a rival cloud there over frames (better on apartments, worse in corridors)")
+                   "frames, or test a rival cloud there over frames (better in the corridor, worse on held-out apartments and hallways)")
     p.add_argument("--depth-weight", type=float, default=0.0, metavar="W",
                    help="the filters also weigh each particle by the depth image's likelihood on the map's "
                    "occupancy, to the power W x points (beside the paper; 0: the heatmap alone)")

@@ -52,9 +52,9 @@ class FilterConfig:
     # - "rival": it starts a rival cloud there; both are moved by the same odometry and weighed on every
     #   frame, and the rival replaces the cloud once its marginal likelihood has beaten the cloud's by
     #   `switch_evidence` logits in sum (each frame's difference clipped to `likelihood_floor`), or is
-    #   dropped after `rival_frames` frames, or when the cloud wins by as much. Better on held-out
-    #   apartments, worse in the long corridor, where a look-alike stretch out-matches the right place
-    #   frame after frame (docs/results/localization.md).
+    #   dropped after `rival_frames` frames, or when the cloud wins by as much. Since the motion model's
+    #   fix: better in the long corridor (30.9 against 23.9 % RR), worse on held-out apartments (75.9
+    #   against 78.2) and hallways (49.3 against 57.6) (docs/results/localization.md).
     recovery: str = "inject"
     global_check_every: int = 10
     # 6, not 3: on held-out apartments 31-36 (two seeds each) a gap of 3 injected the cloud into
