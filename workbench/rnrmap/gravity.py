@@ -31,6 +31,7 @@ MIN_FLOOR_SHARE = 0.01  # the floor band must hold this share of the points
 RANSAC_ITERATIONS = 300  # at least; more until the best plane so far would have been found (RANSAC_CONFIDENCE)
 RANSAC_MAX_ITERATIONS = 5000  # about 0.3 s on 20,000 points
 RANSAC_CONFIDENCE = 0.999  # chance that a plane holding the best plane's share of the points was sampled once
+LOW_BELOW_CAMERAS_M = 0.3  # RANSAC draws its planes through points this far below the cameras (along their up)
 
 
 @dataclass(frozen=True)
@@ -72,18 +73,23 @@ def rotation_between(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     return np.eye(3) + vx + vx @ vx / (1 + c)
 
 
-def _level_plane_normal(points: np.ndarray, up0: np.ndarray, rng: np.random.Generator) -> tuple[np.ndarray, float] | None:
-    """Normal (pointing along up0) and inlier share of the best plane whose normal is within 45 degrees of up0."""
+def _level_plane_normal(points: np.ndarray, up0: np.ndarray, rng: np.random.Generator,
+                        low: np.ndarray | None = None) -> tuple[np.ndarray, float] | None:
+    """Normal (pointing along up0) and inlier share of the best plane whose normal is within 45 degrees of up0.
+
+    Planes are drawn through three of the `low` points (those well below the cameras, where the floor is) and
+    scored by their inliers less the points lying under them: nothing lies under a floor, while a plane
+    slanted through a corner or a sofa has points on both sides (one held 11 % of an apartment drive's points,
+    the floor 8 %). Drawn until a plane with the best one's share of the low points would have been drawn with
+    RANSAC_CONFIDENCE: a fixed 300 draws missed a floor holding 23 % of a 4 s survey's points."""
     n_pts = len(points)
-    best, best_count = None, 0
+    pool = np.flatnonzero(low) if low is not None and int(np.sum(low)) >= 100 else np.arange(n_pts)
+    best, best_score, best_count = None, 0, 0
     cos45 = math.cos(math.radians(45))
-    # A fixed 300 draws missed a floor holding 23 % of the points (a 4 s survey: 3 % of draws hit three floor
-    # points) and settled on a plane tilted 5 degrees holding 9 %: draw until a plane as good as the best
-    # one so far would have been drawn with RANSAC_CONFIDENCE, so a better one is not missed either.
     needed, it = RANSAC_ITERATIONS, 0
     while it < min(needed, RANSAC_MAX_ITERATIONS):
         it += 1
-        p = points[rng.choice(n_pts, 3, replace=False)]
+        p = points[rng.choice(pool, 3, replace=False)]
         n = np.cross(p[1] - p[0], p[2] - p[0])
         norm = np.linalg.norm(n)
         if norm < 1e-9:
@@ -93,10 +99,13 @@ def _level_plane_normal(points: np.ndarray, up0: np.ndarray, rng: np.random.Gene
             n = -n
         if np.dot(n, up0) < cos45:
             continue
-        count = int((np.abs((points - p[0]) @ n) < PLANE_INLIER_M).sum())
-        if count > best_count:
-            best, best_count = (n, p[0]), count
-            w3 = (count / n_pts) ** 3
+        d = (points - p[0]) @ n
+        inlier = np.abs(d) < PLANE_INLIER_M
+        count = int(inlier.sum())
+        score = count - int((d < -2 * PLANE_INLIER_M).sum())
+        if score > best_score:
+            best, best_score, best_count = (n, p[0]), score, count
+            w3 = (inlier[pool].sum() / len(pool)) ** 3
             needed = max(RANSAC_ITERATIONS, math.ceil(math.log(1 - RANSAC_CONFIDENCE) / math.log1p(-w3))) if w3 < 1 else 0
     if best is None or best_count < MIN_PLANE_SHARE * n_pts:
         return None
@@ -121,7 +130,8 @@ def estimate_alignment(T_world_camera: np.ndarray, points: np.ndarray, seed: int
     rng = np.random.default_rng(seed)
     if len(points) > 20000:
         points = points[rng.choice(len(points), 20000, replace=False)]
-    plane = _level_plane_normal(points, up0, rng)
+    low = points @ up0 < np.median(T_world_camera[:, :3, 3] @ up0) - LOW_BELOW_CAMERAS_M
+    plane = _level_plane_normal(points, up0, rng, low)
     if plane is None:
         raise ValueError("cannot tell which way is up: no level surface (floor, table) among the depth points")
     up, _ = plane
