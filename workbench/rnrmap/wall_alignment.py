@@ -57,7 +57,7 @@ def wall_normals(depth_m: np.ndarray, K: np.ndarray, T_world_camera: np.ndarray,
 
 def wall_direction(frames: list[tuple]) -> WallDirection:
     """From gravity-aligned frames (rgb, depth, K, T): up to FRAMES_USED of them, evenly spread."""
-    step = max(1, len(frames) // FRAMES_USED)
+    step = max(1, math.ceil(len(frames) / FRAMES_USED))
     normals = [wall_normals(depth, K, T) for _, depth, K, T in frames[::step]]
     n = np.concatenate(normals) if normals else np.zeros((0, 2))
     if len(n) == 0:
