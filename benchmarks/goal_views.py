@@ -33,7 +33,7 @@ sys.path.insert(0, str(REPO))
 from recorders.sim.jackal import JackalConfig  # noqa: E402
 from recorders.sim.kinect import KinectConfig  # noqa: E402
 from recorders.sim.robot import SimRobot  # noqa: E402
-from recorders.sim.routes import landmark_goals  # noqa: E402
+from recorders.sim.routes import landmark_goals, wall_view  # noqa: E402
 from recorders.sim.source import SimConfig, record_simulation  # noqa: E402
 from recorders.sim.worlds import make_world  # noqa: E402
 from workbench.localization.checkpoint import load_localizer, shipped_localizer  # noqa: E402
@@ -55,18 +55,8 @@ BARS = (25, 30, 40, 50)
 
 def wall_views(world, rng: np.random.Generator, n: int, near_m: float = 1.0, far_m: float = 2.0) -> list:
     """n free poses whose heading meets an obstacle between near_m and far_m ahead."""
-    out: list = []
-    radius = JackalConfig().radius_m
-    for _ in range(20000):
-        if len(out) == n:
-            break
-        x, y = world.sample_free(rng, radius + 0.1)
-        yaw = float(rng.uniform(-math.pi, math.pi))
-        hit = next((s for s in np.arange(0.3, 3.0, 0.05)
-                    if not world.is_free(x + s * math.cos(yaw), y + s * math.sin(yaw), 0.0)), None)
-        if hit is not None and near_m <= hit <= far_m:
-            out.append((x, y, yaw))
-    return out
+    views = [wall_view(world, rng, JackalConfig().radius_m, near_m, far_m) for _ in range(n)]
+    return [v for v in views if v is not None]
 
 
 def survey_map(world_name: str, work: Path) -> Path:

@@ -124,6 +124,35 @@ def test_landmark_route_reaches_each_viewpoint(room):
     assert all(s >= 19 for s in seen), seen  # ~1 s pause at each
 
 
+def _wall_ahead_m(world: World, x: float, y: float, yaw: float) -> float:
+    return next((s for s in np.arange(0.3, 3.05, 0.05)
+                 if not world.is_free(x + s * math.cos(yaw), y + s * math.sin(yaw), 0.0)), math.inf)
+
+
+def test_wall_view_faces_an_obstacle_within_its_band(room):
+    rng = np.random.default_rng(4)
+    views = [routes.wall_view(room, rng, R) for _ in range(20)]
+    assert all(v is not None and room.is_free(v[0], v[1], R) for v in views)
+    assert all(1.0 <= _wall_ahead_m(room, *v) <= 2.0 for v in views)
+    assert len({round(v[2], 3) for v in views}) == 20  # drawn, not one pose
+    assert routes.wall_view(room, rng, R, near_m=7.5, far_m=8.0, tries=50) is None  # a 6 x 4 room has none
+
+
+def test_views_route_holds_goal_like_views(room):
+    """The landmarks first, then wall views: far more of its time faces a wall 1-2 m ahead than a random drive's."""
+    def facing_share(poses: np.ndarray) -> float:
+        return float(np.mean([1.0 <= _wall_ahead_m(room, *p) <= 2.0 for p in poses[::5]]))
+
+    j, poses = _drive(room, "views", 40.0)
+    assert j.collisions == 0
+    goals = routes.landmark_goals(room, radius_m=R)
+    for x, y, yaw in goals:  # each landmark's viewpoint held for about a second
+        at = (np.hypot(poses[:, 0] - x, poses[:, 1] - y) < 0.1) & (np.abs(np.angle(np.exp(1j * (poses[:, 2] - yaw)))) < 1e-3)
+        assert at.sum() >= 19
+    _, random_poses = _drive(room, "random", 40.0)
+    assert facing_share(poses) > 0.4 and facing_share(poses) > facing_share(random_poses) + 0.1
+
+
 def test_landmark_viewpoints_are_nudged_out_of_obstacles(room):
     (x, y, yaw), _ = routes.landmark_goals(room, distance_m=3.0, radius_m=R)  # (2, 0) is inside the box
     assert room.is_free(x, y, R) and math.hypot(x - 2.0, y) < 1.2  # the nearest free place

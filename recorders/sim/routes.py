@@ -17,12 +17,13 @@ import numpy as np
 
 from recorders.grid_planning import OccupancyGrid, plan_path, segment_free  # noqa: F401 - segment_free re-exported
 from recorders.sim.jackal import Jackal, wrap_angle
+from recorders.sim.route_names import ROUTES  # noqa: F401 - re-exported
 from recorders.sim.scene import World
 
-ROUTES = ("survey", "random", "landmarks")
 PLAN_MARGIN_M = 0.12  # extra clearance planned around the robot's radius
 GOAL_MARGIN_M = 0.2  # survey goals keep this much more clearance, so a full spin there is safe
 LANDMARK_PAUSE_S = 1.0
+VIEW_CHOICES = 6  # the views route drives to the nearest of this many random wall views
 TURN_IN_PLACE_RAD = math.radians(60.0)
 
 
@@ -115,6 +116,20 @@ def landmark_goals(world: World, distance_m: float = 1.5,
             yaw = math.atan2(lm.position[1] - y, lm.position[0] - x)
         out.append((x, y, yaw))
     return out
+
+
+def wall_view(world: World, rng: np.random.Generator, radius_m: float, near_m: float = 1.0,
+              far_m: float = 2.0, tries: int = 2000) -> tuple[float, float, float] | None:
+    """A free pose whose heading meets an obstacle between near_m and far_m ahead: what an image goal
+    taken in front of a wall or a poster looks like (None when no such pose turns up in `tries`)."""
+    for _ in range(tries):
+        x, y = world.sample_free(rng, radius_m + 0.1)
+        yaw = float(rng.uniform(-math.pi, math.pi))
+        hit = next((s for s in np.arange(0.3, far_m + 0.05, 0.05)
+                    if not world.is_free(x + s * math.cos(yaw), y + s * math.sin(yaw), 0.0)), None)
+        if hit is not None and near_m <= hit <= far_m:
+            return x, y, yaw
+    return None
 
 
 def random_goal(world: World, rng: np.random.Generator, radius_m: float) -> tuple[float, float]:
@@ -278,15 +293,35 @@ def _landmarks(world: World, jackal: Jackal, rng: np.random.Generator, dt: float
             return
 
 
+def _views(world: World, jackal: Jackal, rng: np.random.Generator, dt: float, repeat: bool) -> Iterator[None]:
+    """Goal-like views: the landmarks' viewpoints, then random free poses facing a wall 1-2 m ahead,
+    driven to and held for a pause each (training data for the views navigation's goal images show)."""
+    r = jackal.config.radius_m
+    goals = iter(landmark_goals(world, radius_m=r))
+    failures = 0
+    while failures < 20:
+        pose = next(goals, None)
+        if pose is None:  # the nearest of a few wall views, so that most frames are views, not drives there
+            views = [v for v in (wall_view(world, rng, r) for _ in range(VIEW_CHOICES)) if v is not None]
+            if not views:
+                return
+            pose = min(views, key=lambda v: math.hypot(v[0] - jackal.x, v[1] - jackal.y))
+        reached = yield from drive_to(world, jackal, pose[:2], dt, jackal.config.action_speed_mps, final_yaw=pose[2])
+        failures = failures + 1 if reached is None else 0
+        if reached:
+            yield from _stand(jackal, dt, LANDMARK_PAUSE_S)
+
+
 def route_commands(world: World, jackal: Jackal, route: str, rng: np.random.Generator, dt: float, *,
                    repeat: bool = True) -> Iterator[None]:
     """Drive `jackal` along a named route, one control step per yield; the caller stops it after N seconds.
 
     'survey': survey goals in sweep order, a 360 deg spin at each; 'random': random reachable goals,
-    a random turn at each, forever; 'landmarks': each landmark's viewpoint, facing it, 1 s pause.
+    a random turn at each, forever; 'landmarks': each landmark's viewpoint, facing it, 1 s pause;
+    'views': the landmarks' viewpoints, then random poses facing a wall 1-2 m ahead, 1 s pause at each.
     Finite tours repeat (the survey sweeps back) while `repeat`, so they fill any duration; a tour
     ends when none of its goals can be reached."""
-    routes = {"survey": _survey, "random": _random, "landmarks": _landmarks}
+    routes = {"survey": _survey, "random": _random, "landmarks": _landmarks, "views": _views}
     if route not in routes:
         raise ValueError(f"unknown route {route!r}; routes: {', '.join(ROUTES)}")
     if route == "landmarks" and not world.landmarks:

@@ -21,10 +21,10 @@ from recorders.session.info import SessionInfo
 from recorders.sim.jackal import JackalConfig
 from recorders.sim.kinect import KinectConfig
 from recorders.sim.robot import CONTROL_DT_S, PHYSICS_HZ, SimRobot
+from recorders.sim.route_names import ROUTES
 from recorders.sim.routes import route_commands
 from recorders.sim.worlds import make_world
 
-ROUTES = ("survey", "random", "landmarks")
 _END = object()
 ODOM_HZ = 50
 
@@ -57,8 +57,8 @@ class SimSource:
         if config.camera_pitch_deg is not None and not -90.0 <= config.camera_pitch_deg <= 90.0:
             raise UserInputError(None, f"--camera-pitch {config.camera_pitch_deg:g}: must be within -90..90 degrees "
                                        "(negative looks down)")
-        if config.seconds is None and config.route == "random":
-            raise ValueError("the random route has no end: give it a duration")
+        if config.seconds is None and config.route in ("random", "views"):
+            raise ValueError(f"the {config.route} route has no end: give it a duration")
         self.rng = np.random.default_rng(config.seed)
         kinect = KinectConfig(width=config.width, height=config.height)
         self.kinect = kinect

@@ -7,6 +7,7 @@ from pathlib import Path
 
 from rnrnav.arguments import positive_number
 from rnrnav.commands.record_cmd import _resolution
+from recorders.sim.route_names import ROUTES
 from rnrnav.output import print_result
 
 
@@ -16,7 +17,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     kinds = p.add_subparsers(dest="sim_command", required=True, metavar="COMMAND")
     r = kinds.add_parser("record", help="drive a route and record a session like the real robot")
     r.add_argument("--world", default="lab", help="lab, corridor, apartment:SEED or hallway:SEED (training data)")
-    r.add_argument("--route", default="survey", choices=("survey", "random", "landmarks"))
+    r.add_argument("--route", default="survey", choices=ROUTES)
     r.add_argument("--out", type=Path, required=True)
     r.add_argument("--seconds", type=positive_number("a number of simulated seconds"), default=60.0, help="simulated seconds")
     r.add_argument("--seed", type=int, default=0)

@@ -1,0 +1,3 @@
+"""The simulator's route names, which the command line needs before the routes' heavy imports (cv2)."""
+
+ROUTES = ("survey", "random", "landmarks", "views")
