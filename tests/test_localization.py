@@ -213,6 +213,30 @@ def _look_alike_errors(recovery: str) -> tuple[list[float], int]:
     return errors, rivals
 
 
+def test_a_given_start_is_kept_while_a_look_alike_outscores_it_for_a_few_frames():
+    """Started at a known pose (--start, --start-from-truth), the score averages start from the cloud's own
+    window: seeded with the map's best, which a look-alike held here, the next frames read as a collapse and
+    the cloud was injected into the look-alike 3 frames in (a corridor driven from its true start)."""
+    from workbench.localization.methods import CorrelationFilter, Observation
+
+    frame = MapFrame(-8.0, -8.0, GridConfig(64, 64, 0.25))
+    loc = FakeLocalizer(frame)
+    pf = CorrelationFilter(loc, 300, np.random.default_rng(0), FilterConfig())
+    obs = Observation(None, None, None, np.eye(4))
+    pose = np.array([-3.0, -2.0, 0.3])
+    loc.where, loc.decoy = tuple(pose), (4.0, 3.0, -2.0)  # the corridor turned about: it matches 9 logits better
+    pf.start(obs, pose)
+    step = np.array([0.1, 0.0, 0.02])
+    errors = []
+    for k in range(20):
+        pose = compose(pose, step)
+        loc.where = tuple(pose)
+        if k == 6:
+            loc.decoy = None  # the views that matched elsewhere have passed
+        errors.append(np.hypot(*(pf.step(obs, step).estimate[:2] - pose[:2])))
+    assert max(errors) < 0.3
+
+
 def test_heatmap_reads_probabilities_at_particles_inside_and_outside_a_window():
     frame = MapFrame(0.0, 0.0, GridConfig(32, 32, 0.25))
     logits = torch.zeros(3, 4, 5)

@@ -109,14 +109,17 @@ class CorrelationFilter:
 
     def start(self, obs: Observation, prior: np.ndarray | None) -> StepResult:
         query = self._observe(obs)
-        H = self.loc.global_heatmap(query)
         if prior is None:
+            H, search = self.loc.global_heatmap(query), "global"
             self.pf.init_from_heatmap(H)
-        else:
+        else:  # the score averages start from the cloud's own window, as tracking scores it: seeded with the
+            # map's global best, a start the heatmap does not rank first read as a collapse on the next frames
+            # and the cloud was injected elsewhere (a corridor driven from its true start, 3 frames in)
             self.pf.init_at(np.asarray(prior, float))
+            H, search = self._heatmap(self.pf, query)
         self.pf.update(H, self._depth(self.pf))
         self.pf.track_score(H.raw_score())
-        return self._result(H, "global")
+        return self._result(H, search)
 
     def _heatmap(self, pf: ParticleFilter, query: Any) -> tuple[Heatmap, str]:
         """The heatmap around a cloud: a window, or the whole map when the cloud covers much of it."""
