@@ -9,7 +9,8 @@ at run time. Timed, all in this process on the same frames:
 - the same step with the correlation done directly (a grouped conv2d of every heading over the whole map):
   goal ours at least 5x faster;
 - a locnerf step (the paper: 69x slower than RNR-Nav);
-- the tracking and the global (FFT) step on maps of 64, 128 and 256 cells a side (tracking should not grow).
+- the tracking and the global (FFT) step on maps of 64, 128 and 256 cells a side (tracking should not grow);
+  the global step in overlap-save tiles (KeySpectrum) against one transform over the whole map.
 """
 
 from __future__ import annotations
@@ -29,7 +30,7 @@ sys.path.insert(0, str(REPO))
 
 from rnrnav.cli import main as rnrnav  # noqa: E402
 from workbench.localization.checkpoint import load_localizer, shipped_localizer  # noqa: E402
-from workbench.localization.correlation import correlate_direct  # noqa: E402
+from workbench.localization.correlation import KeySpectrum, correlate_direct  # noqa: E402
 from workbench.localization.heatmap import Heatmap  # noqa: E402
 from workbench.localization.localizer import CorrelationLocalizer  # noqa: E402
 from workbench.localization.methods import CorrelationFilter, LocNeRF  # noqa: E402
@@ -75,6 +76,15 @@ def time_steps(method, replay, frames: int) -> list[float]:
     return out[2:] or out  # the first steps warm caches
 
 
+def timed_global(loc: CorrelationLocalizer, query, repeats: int = 5) -> list[float]:
+    out = []
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        loc.global_heatmap(query)
+        out.append(1000 * (time.perf_counter() - t0))
+    return out
+
+
 @torch.no_grad()
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
@@ -108,13 +118,15 @@ def main(argv: list[str] | None = None) -> int:
         track = time_steps(CorrelationFilter(loc, n_p, rng), replay, args.frames)
         query = loc.encode(replay.observations[1].rgb, replay.observations[1].depth, replay.observations[1].K,
                            replay.observations[1].T)
-        glob = []
-        for _ in range(5):
-            t0 = time.perf_counter()
-            loc.global_heatmap(query)
-            glob.append(1000 * (time.perf_counter() - t0))
+        glob = timed_global(loc, query)
+        tiled = loc.spectrum
+        loc.spectrum = KeySpectrum(loc.key, loc.q, tile=cells)  # the baseline: one transform over the whole map
+        whole = timed_global(loc, query)
+        loc.spectrum = tiled
         sizes[str(cells)] = {"tracking_ms_median": round(float(np.median(track)), 2),
-                             "global_fft_ms_median": round(float(np.median(glob)), 2)}
+                             "global_fft_ms_median": round(float(np.median(glob)), 2),
+                             "global_one_transform_ms_median": round(float(np.median(whole)), 2),
+                             "global_speedup_tiled": round(float(np.median(whole) / np.median(glob)), 2)}
     results["map_sizes"] = sizes
     print(f"threads {results['threads']}, {n_p} particles, frames of the shipped teddy sample")
     print(f"rnrmap++-pf tracking step: {med:.1f} ms median, {results['step_ms_p95']:.1f} ms p95 "
@@ -125,7 +137,8 @@ def main(argv: list[str] | None = None) -> int:
           f"(paper: 69x)")
     for cells, v in sizes.items():
         print(f"map {cells} x {cells} cells: tracking {v['tracking_ms_median']:.1f} ms, global search (FFT) "
-              f"{v['global_fft_ms_median']:.1f} ms")
+              f"{v['global_fft_ms_median']:.1f} ms in tiles, {v['global_one_transform_ms_median']:.1f} ms in one "
+              f"transform ({v['global_speedup_tiled']:.1f}x)")
     if args.json:
         args.json.write_text(json.dumps(results, indent=2) + "\n")
     return 0

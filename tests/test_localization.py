@@ -25,6 +25,9 @@ def test_fft_and_window_correlation_give_the_direct_grouped_conv2d_scores():
     assert direct.shape == (9, 70, 64)
     fft = KeySpectrum(key, 32).correlate(query)
     assert torch.allclose(fft, direct, atol=1e-3 * direct.abs().max())
+    for tile in (16, 30, 64, 1000):  # overlap-save tiles: many, uneven at the map's edges, one, one larger than it
+        tiled = KeySpectrum(key, 32, tile=tile).correlate(query)
+        assert torch.allclose(tiled, direct, atol=1e-3 * direct.abs().max()), tile
     for u0, v0 in ((10, 12), (-3, 50), (60, -2)):  # windows inside and across the map's edges
         win = correlate_window(key, query, u0, v0, 14, 11)
         iu, iv = max(u0, 0), max(v0, 0)

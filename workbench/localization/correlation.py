@@ -1,7 +1,7 @@
 """Cross-correlation of the key map's features with every rotated query's features.
 
 `correlate_direct` is the reference (a grouped conv2d over the whole map); `KeySpectrum` caches the key's
-FFT once per map for global search; `correlate_window` is the direct correlation restricted to a window
+FFT (tile by tile) once per map for global search; `correlate_window` is the direct correlation restricted to a window
 of candidate cells (tracking). All three give the same scores: score[r, i, j] = sum over channels and
 query cells (a, b) of K[c, i + a - h, j + b - h] * Q[r, c, a, b], h = query cells / 2, so index (i, j)
 is the camera standing on the corner point (i, j) of the key grid (continuous cell coordinates).
@@ -20,22 +20,41 @@ def correlate_direct(key: torch.Tensor, query: torch.Tensor) -> torch.Tensor:
     return out[:, : key.shape[1], : key.shape[2]]
 
 
-class KeySpectrum:
-    """rfft2 of the key features, zero-padded so that circular correlation equals linear correlation."""
+TILE = 64  # output cells per FFT tile side (overlap-save): the query's FFT is then (TILE + q)^2, not the map's
 
-    def __init__(self, key: torch.Tensor, query_cells: int) -> None:
+
+class KeySpectrum:
+    """The key features' spectra, cached once per map, for correlating every rotated query over the whole map.
+
+    Overlap-save: the map is cut into tiles of TILE x TILE placements, each tile's key patch (the tile and the
+    query's reach around it) transformed at (TILE + q)^2, where the circular correlation of its first TILE
+    outputs equals the linear one. So a query is transformed at (TILE + q)^2 however large the map, and the
+    products are summed channel by channel (one tile-sized buffer, not an R x C stack of spectra): on a
+    128-cell map 3-4x faster than one transform at (U + q)^2 (benchmarks/bench_localize.py)."""
+
+    def __init__(self, key: torch.Tensor, query_cells: int, tile: int = TILE) -> None:
         C, U, V = key.shape
-        self.shape = (U, V)
-        self.q = query_cells
-        self.L = (U + query_cells, V + query_cells)
-        self.spectrum = torch.fft.rfft2(key, s=self.L)  # (C, Lu, Lv // 2 + 1)
+        q, h = query_cells, query_cells // 2
+        self.shape, self.q = (U, V), q
+        self.T = (min(tile, U), min(tile, V))
+        self.n = (-(-U // self.T[0]), -(-V // self.T[1]))
+        self.P = (self.T[0] + q, self.T[1] + q)
+        # key index -h .. n * T + q - h - 1 covers every tile's patch; zeros (unobserved) beyond the map
+        padded = F.pad(key, (h, self.n[1] * self.T[1] + q - h - V, h, self.n[0] * self.T[0] + q - h - U))
+        patches = padded.unfold(1, self.P[0], self.T[0]).unfold(2, self.P[1], self.T[1])  # (C, nu, nv, Pu, Pv)
+        patches = patches.permute(1, 2, 0, 3, 4).reshape(-1, C, *self.P)
+        self.spectrum = torch.fft.rfft2(patches)  # (tiles, C, Pu, Pv // 2 + 1)
 
     def correlate(self, query: torch.Tensor) -> torch.Tensor:
         """query (R, C, q, q) -> scores (R, U, V), as correlate_direct."""
-        Qf = torch.fft.rfft2(query, s=self.L)
-        corr = torch.fft.irfft2((self.spectrum[None] * Qf.conj()).sum(1), s=self.L)  # c[n] = sum_m K[n + m] Q[m]
-        h = self.q // 2
-        corr = torch.roll(corr, shifts=(h, h), dims=(-2, -1))  # out[i] = c[i - h]
+        R, C = query.shape[:2]
+        Qc = torch.fft.rfft2(query, s=self.P).conj()  # (R, C, Pu, Pv // 2 + 1)
+        acc = self.spectrum[:, None, 0] * Qc[None, :, 0]
+        for c in range(1, C):  # c[n] = sum_m K[n + m] Q[m], summed over channels as we go
+            acc = acc + self.spectrum[:, None, c] * Qc[None, :, c]
+        corr = torch.fft.irfft2(acc, s=self.P)[..., : self.T[0], : self.T[1]]  # (tiles, R, Tu, Tv), no wrap-around
+        (nu, nv), (Tu, Tv) = self.n, self.T
+        corr = corr.reshape(nu, nv, R, Tu, Tv).permute(2, 0, 3, 1, 4).reshape(R, nu * Tu, nv * Tv)
         return corr[:, : self.shape[0], : self.shape[1]]
 
 
