@@ -10,7 +10,8 @@ at run time. Timed, all in this process on the same frames:
   goal ours at least 5x faster;
 - a locnerf step (the paper: 69x slower than RNR-Nav);
 - the tracking and the global (FFT) step on maps of 64, 128 and 256 cells a side (tracking should not grow);
-  the global step in overlap-save tiles (KeySpectrum) against one transform over the whole map.
+  the global step in overlap-save tiles (KeySpectrum) and F_E a few headings at a time, against one transform
+  over the whole map, and against that with F_E on every heading at once (the code before 2026-12-21).
 """
 
 from __future__ import annotations
@@ -30,6 +31,7 @@ sys.path.insert(0, str(REPO))
 
 from rnrnav.cli import main as rnrnav  # noqa: E402
 from workbench.localization.checkpoint import load_localizer, shipped_localizer  # noqa: E402
+from workbench.localization import network  # noqa: E402
 from workbench.localization.correlation import KeySpectrum, correlate_direct  # noqa: E402
 from workbench.localization.heatmap import Heatmap  # noqa: E402
 from workbench.localization.localizer import CorrelationLocalizer  # noqa: E402
@@ -112,21 +114,33 @@ def main(argv: list[str] | None = None) -> int:
                     "speedup_vs_direct": round(float(np.median(direct)) / med, 2),
                     "speedup_vs_locnerf": round(float(np.median(locnerf)) / med, 2)})
     sizes = {}
+    fe_cells = network.F_E_CELLS
     for cells in (64, 128, 256):
         m = resized(rnrmap, cells)
         loc = CorrelationLocalizer(encoder, net, m)
         track = time_steps(CorrelationFilter(loc, n_p, rng), replay, args.frames)
         query = loc.encode(replay.observations[1].rgb, replay.observations[1].depth, replay.observations[1].K,
                            replay.observations[1].T)
-        glob = timed_global(loc, query)
-        tiled = loc.spectrum
-        loc.spectrum = KeySpectrum(loc.key, loc.q, tile=cells)  # the baseline: one transform over the whole map
-        whole = timed_global(loc, query)
+        # the baselines, timed in turn with ours so that the machine's drift falls on all three alike: one
+        # transform over the whole map (the FFT before the tiles), and that with F_E on every heading at once
+        tiled, whole = loc.spectrum, KeySpectrum(loc.key, loc.q, tile=cells)
+        glob, one, before = [], [], []
+        for _ in range(5):
+            loc.spectrum = tiled
+            glob += timed_global(loc, query, 1)
+            loc.spectrum = whole
+            one += timed_global(loc, query, 1)
+            network.F_E_CELLS = 1 << 40
+            before += timed_global(loc, query, 1)
+            network.F_E_CELLS = fe_cells
         loc.spectrum = tiled
+        g = float(np.median(glob))
         sizes[str(cells)] = {"tracking_ms_median": round(float(np.median(track)), 2),
-                             "global_fft_ms_median": round(float(np.median(glob)), 2),
-                             "global_one_transform_ms_median": round(float(np.median(whole)), 2),
-                             "global_speedup_tiled": round(float(np.median(whole) / np.median(glob)), 2)}
+                             "global_fft_ms_median": round(g, 2),
+                             "global_one_transform_ms_median": round(float(np.median(one)), 2),
+                             "global_one_transform_fe_at_once_ms_median": round(float(np.median(before)), 2),
+                             "global_speedup_tiled": round(float(np.median(one)) / g, 2),
+                             "global_speedup_vs_both_before": round(float(np.median(before)) / g, 2)}
     results["map_sizes"] = sizes
     print(f"threads {results['threads']}, {n_p} particles, frames of the shipped teddy sample")
     print(f"rnrmap++-pf tracking step: {med:.1f} ms median, {results['step_ms_p95']:.1f} ms p95 "
@@ -138,7 +152,8 @@ def main(argv: list[str] | None = None) -> int:
     for cells, v in sizes.items():
         print(f"map {cells} x {cells} cells: tracking {v['tracking_ms_median']:.1f} ms, global search (FFT) "
               f"{v['global_fft_ms_median']:.1f} ms in tiles, {v['global_one_transform_ms_median']:.1f} ms in one "
-              f"transform ({v['global_speedup_tiled']:.1f}x)")
+              f"transform ({v['global_speedup_tiled']:.1f}x), {v['global_one_transform_fe_at_once_ms_median']:.1f} ms "
+              f"with F_E on all headings at once too ({v['global_speedup_vs_both_before']:.1f}x)")
     if args.json:
         args.json.write_text(json.dumps(results, indent=2) + "\n")
     return 0

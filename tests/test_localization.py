@@ -39,6 +39,20 @@ def test_fft_and_window_correlation_give_the_direct_grouped_conv2d_scores():
         assert win.shape == (9, 14, 11) and not win.any()  # its placements overlap no key cell
 
 
+def test_f_e_run_a_few_headings_at_a_time_gives_the_whole_stack_s_logits():
+    from workbench.localization.network import F_E_CELLS, LocalizerConfig, LocalizerNet
+
+    torch.manual_seed(1)
+    net = LocalizerNet(LocalizerConfig())
+    scores = torch.randn(36, 64, 80)  # 36 x 5120 cells: chunks of 12 headings
+    assert scores[0].numel() * scores.shape[0] > F_E_CELLS
+    with torch.no_grad():
+        whole = net.f_e(scores[:, None] * net.scale)[:, 0]
+        assert torch.allclose(net.logits(scores), whole, atol=1e-6)
+    grad = torch.autograd.grad(net.logits(scores).sum(), net.scale)[0]  # training back-propagates through it
+    assert torch.isfinite(grad)
+
+
 def test_a_frame_registered_egocentrically_and_rotated_matches_its_own_world_map(sample_session):
     """The chain query map -> eq. 7 rotation -> correlation lands on the camera's cell and heading bin,
     with the raw codes as features (no learned network in the way)."""
