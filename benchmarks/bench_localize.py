@@ -125,7 +125,7 @@ def main(argv: list[str] | None = None) -> int:
         # transform over the whole map (the FFT before the tiles), and that with F_E on every heading at once
         tiled, whole = loc.spectrum, KeySpectrum(loc.key, loc.q, tile=cells)
         glob, one, before = [], [], []
-        for _ in range(5):
+        for _ in range(11):
             loc.spectrum = tiled
             glob += timed_global(loc, query, 1)
             loc.spectrum = whole
