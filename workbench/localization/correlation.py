@@ -1,8 +1,8 @@
 """Cross-correlation of the key map's features with every rotated query's features.
 
 `correlate_direct` is the reference (a grouped conv2d over the whole map); `KeySpectrum` caches the key's
-FFT (tile by tile) once per map for global search; `correlate_window` is the direct correlation restricted to a window
-of candidate cells (tracking). All three give the same scores: score[r, i, j] = sum over channels and
+FFT (tile by tile) once per map for global search; `correlate_window` is the direct correlation restricted
+to a window of candidate cells (tracking). All three give the same scores: score[r, i, j] = sum over channels and
 query cells (a, b) of K[c, i + a - h, j + b - h] * Q[r, c, a, b], h = query cells / 2, so index (i, j)
 is the camera standing on the corner point (i, j) of the key grid (continuous cell coordinates).
 """
@@ -30,7 +30,7 @@ class KeySpectrum:
     query's reach around it) transformed at (TILE + q)^2, where the circular correlation of its first TILE
     outputs equals the linear one. So a query is transformed at (TILE + q)^2 however large the map, and the
     products are summed channel by channel (one tile-sized buffer, not an R x C stack of spectra): on a
-    128-cell map 3-4x faster than one transform at (U + q)^2 (benchmarks/bench_localize.py)."""
+    128-cell map 2-2.5x faster than one transform at (U + q)^2 (benchmarks/bench_localize.py)."""
 
     def __init__(self, key: torch.Tensor, query_cells: int, tile: int = TILE) -> None:
         C, U, V = key.shape
