@@ -11,7 +11,8 @@ at run time. Timed, all in this process on the same frames:
 - a locnerf step (the paper: 69x slower than RNR-Nav);
 - the tracking and the global (FFT) step on maps of 64, 128 and 256 cells a side (tracking should not grow);
   the global step in overlap-save tiles (KeySpectrum) and F_E a few headings at a time, against one transform
-  over the whole map, and against that with F_E on every heading at once (the code before 2026-12-21).
+  over the whole map, and against that with F_E on every heading at once (the code before 2026-12-21, but
+  for its channels summed through an R x C stack of spectra, which cost more still).
 """
 
 from __future__ import annotations
@@ -78,13 +79,11 @@ def time_steps(method, replay, frames: int) -> list[float]:
     return out[2:] or out  # the first steps warm caches
 
 
-def timed_global(loc: CorrelationLocalizer, query, repeats: int = 5) -> list[float]:
-    out = []
-    for _ in range(repeats):
-        t0 = time.perf_counter()
-        loc.global_heatmap(query)
-        out.append(1000 * (time.perf_counter() - t0))
-    return out
+def timed_global(loc: CorrelationLocalizer, query) -> float:
+    """ms of one global heatmap."""
+    t0 = time.perf_counter()
+    loc.global_heatmap(query)
+    return 1000 * (time.perf_counter() - t0)
 
 
 @torch.no_grad()
@@ -123,15 +122,16 @@ def main(argv: list[str] | None = None) -> int:
                            replay.observations[1].T)
         # the baselines, timed in turn with ours so that the machine's drift falls on all three alike: one
         # transform over the whole map (the FFT before the tiles), and that with F_E on every heading at once
+        # (the code before 2026-12-21, except that its channels were summed through an R x C stack of spectra)
         tiled, whole = loc.spectrum, KeySpectrum(loc.key, loc.q, tile=cells)
         glob, one, before = [], [], []
         for _ in range(11):
             loc.spectrum = tiled
-            glob += timed_global(loc, query, 1)
+            glob.append(timed_global(loc, query))
             loc.spectrum = whole
-            one += timed_global(loc, query, 1)
+            one.append(timed_global(loc, query))
             network.F_E_CELLS = 1 << 40
-            before += timed_global(loc, query, 1)
+            before.append(timed_global(loc, query))
             network.F_E_CELLS = fe_cells
         loc.spectrum = tiled
         g = float(np.median(glob))

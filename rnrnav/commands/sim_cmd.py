@@ -5,9 +5,9 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
+from recorders.sim.route_names import ROUTES
 from rnrnav.arguments import positive_number
 from rnrnav.commands.record_cmd import _resolution
-from recorders.sim.route_names import ROUTES
 from rnrnav.output import print_result
 
 

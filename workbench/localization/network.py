@@ -92,4 +92,6 @@ class LocalizerNet(nn.Module):
         """F_E: correlation scores (A, u, v) -> heatmap logits (A, u, v), a few headings at a time: the same
         numbers, 3x faster on a whole 128-cell map (its 8-channel activations then stay in cache)."""
         k = max(1, F_E_CELLS // (scores.shape[-2] * scores.shape[-1]))
+        if k >= scores.shape[0]:  # a tracking window: one pass, no copy
+            return self.f_e(scores[:, None] * self.scale)[:, 0]
         return torch.cat([self.f_e(s[:, None] * self.scale)[:, 0] for s in scores.split(k)])
