@@ -204,17 +204,27 @@ def test_a_rival_must_keep_out_matching_the_cloud_where_the_odometry_carries_it(
     assert max(_look_alike_errors("inject")[0]) > 2.0  # the other recovery is taken away
 
 
+def test_look_alikes_that_come_and_go_are_not_injected_when_the_confirmations_must_agree():
+    """A kidnapped robot's true place is the global best frame after frame, where the odometry carries it;
+    look-alike views beat the cloud at a different place each time (FilterConfig.confirm_radius_m)."""
+    assert max(_look_alike_errors("inject", confirm_radius_m=1.0)[0]) < 0.3
+    assert max(_look_alike_errors("inject", confirm_radius_m=0.0)[0]) > 2.0  # without the test: injected
+    kidnapped = _kidnap_errors(FilterConfig(confirm_radius_m=1.0))  # the kidnapped robot is still found
+    assert kidnapped[0] > 2.0 and frames_to_recover(np.array(kidnapped), 0) <= 3
+
+
 def test_an_unknown_recovery_is_refused():
     with pytest.raises(ValueError, match="rival"):
         FilterConfig(recovery="rivals")
 
 
-def _look_alike_errors(recovery: str) -> tuple[list[float], int]:
+def _look_alike_errors(recovery: str, confirm_radius_m: float = 0.0) -> tuple[list[float], int]:
     from workbench.localization.methods import CorrelationFilter, Observation
 
     frame = MapFrame(-8.0, -8.0, GridConfig(64, 64, 0.25))
     loc = FakeLocalizer(frame)
-    pf = CorrelationFilter(loc, 300, np.random.default_rng(0), FilterConfig(global_check_every=1, recovery=recovery))
+    pf = CorrelationFilter(loc, 300, np.random.default_rng(0), FilterConfig(global_check_every=1, recovery=recovery,
+                                                                              confirm_radius_m=confirm_radius_m))
     obs = Observation(None, None, None, np.eye(4))
     pose = np.array([-3.0, -2.0, 0.3])
     loc.where = tuple(pose)
@@ -354,14 +364,16 @@ def test_the_depth_scan_scores_walls_above_unseen_cells_above_free_floor_and_pea
 
 def test_the_depth_term_keeps_the_filter_where_look_alike_heatmaps_would_pull_it():
     """The same look-alike places as above, which pull the injecting filter away: with the depth image weighed
-    on the map's occupancy (FilterConfig.depth_weight), the places whose walls do not fit the view lose."""
+    on the map's occupancy (FilterConfig.depth_weight), the places whose walls do not fit the view lose.
+    (The confirmations' agreement test is off: it turns these look-alikes away by itself.)"""
     from workbench.localization.methods import CorrelationFilter, Observation
 
     errors = {}
     for weight in (0.0, 20.0):
         frame = MapFrame(-8.0, -8.0, GridConfig(64, 64, 0.25))
         loc = _MappedLocalizer(frame)
-        pf = CorrelationFilter(loc, 300, np.random.default_rng(0), FilterConfig(global_check_every=1, depth_weight=weight))
+        pf = CorrelationFilter(loc, 300, np.random.default_rng(0), FilterConfig(global_check_every=1, depth_weight=weight,
+                                                                                     confirm_radius_m=0.0))
         pose = np.array([-3.0, -2.0, 0.3])
         loc.where = tuple(pose)
         pf.start(Observation(None, *_depth_view(*_room(), pose)), pose)

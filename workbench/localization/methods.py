@@ -90,6 +90,7 @@ class CorrelationFilter:
         self.pf = ParticleFilter(n_particles, rng, cfg)
         self.frames = 0
         self.suspect = 0  # "inject": consecutive frames on which the global best beat the cloud's window
+        self.candidate: np.ndarray | None = None  # the last suspect frame's global best, moved by the odometry since
         self.rival: ParticleFilter | None = None
         self.evidence = 0.0  # the rival's summed log-likelihood advantage over the cloud
         self.rival_age = 0
@@ -133,6 +134,8 @@ class CorrelationFilter:
     def step(self, obs: Observation, d: np.ndarray) -> StepResult:
         cfg = self.cfg
         self.pf.predict(d)
+        if self.candidate is not None:
+            self.candidate = compose(self.candidate, d)
         query = self._observe(obs)
         H, search = self._heatmap(self.pf, query)
         collapsed = self.pf.track_score(H.raw_score())
@@ -158,12 +161,23 @@ class CorrelationFilter:
                         self.rival.update(G, self._depth(self.rival))
                         self.evidence, self.rival_age = 0.0, 0
                 else:  # one look-alike view beats the cloud once: ask for it on consecutive frames
-                    self.suspect = self.suspect + 1 if beaten else 0
+                    self.suspect = self._confirmations(G) if beaten else 0
                     if self.suspect >= cfg.global_confirm:
                         self.pf.inject(G)
                         H, search, self.suspect = G, "global", 0
         self.pf.update(H, self._depth(self.pf))
         return self._result(H, search)
+
+    def _confirmations(self, G: Heatmap) -> int:
+        """Consecutive frames on which the global best beat the cloud, this one included; with the
+        consistency test on, only those whose bests are one place under the odometry count."""
+        best, prev, r = G.best(), self.candidate, self.cfg.confirm_radius_m
+        self.candidate = best
+        if r > 0 and self.suspect > 0 and prev is not None:
+            near = math.hypot(*(best[:2] - prev[:2])) < r and abs(wrap_angle(best[2] - prev[2])) < self.cfg.confirm_yaw
+            if not near:
+                return 1  # another place: its count starts again
+        return self.suspect + 1
 
     def _test_rival(self, query: Any, H: Heatmap, d: np.ndarray) -> tuple[Heatmap, str] | None:
         """Move and weigh the rival beside the cloud; its heatmap and search when it has won."""

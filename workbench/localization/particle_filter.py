@@ -62,6 +62,15 @@ class FilterConfig:
     # against odometry alone's 71.8 % (docs/results/localization.md, "The motion model's turn").
     global_gap: float = 6.0
     global_confirm: int = 3
+    # The confirming frames' global bests must be one place, carried by the odometry from frame to frame,
+    # within this distance (and `confirm_yaw`): a kidnapped robot's true place is found again and again,
+    # while look-alikes that beat a well-tracking cloud come and go. 0 turns the test off. On held-out
+    # apartments 31-36 (two seeds, global start) mean RR 79.6 % against 78.5 % without it; kidnapped at
+    # 30 s there, 65.9 against 63.1 %, 8 of 12 runs recovered within 30 frames against 6
+    # (docs/results/localization.md, "The confirmations must agree"). 4 or 5 confirming frames instead
+    # of 3 did worse on both.
+    confirm_radius_m: float = 1.0
+    confirm_yaw: float = math.radians(30)
     inject_share: float = 0.5
     switch_evidence: float = 20.0
     rival_frames: int = 20
