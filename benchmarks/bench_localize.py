@@ -4,8 +4,9 @@
 
 Input: the shipped 36-frame fr3_teddy sample, imported and mapped (shipped rnrmap++ encoder and localizer)
 at run time. Timed, all in this process on the same frames:
-- the tracking step of rnrmap++-pf (encode the frame, query map, rotations, F_q, correlation in a window
-  around the cloud, filter update); goal at most 34 ms median (the paper's GPU figure);
+- the tracking step of rnrmap++-pf (encode the frame and the two kept before it, query map, rotations, F_q,
+  correlation in a window around the cloud, filter update); goal at most 34 ms median (the paper's GPU
+  figure); beside it the same step on a single-frame query map (`--query-frames 1`, the paper's);
 - the same step with the correlation done directly (a grouped conv2d of every heading over the whole map):
   goal ours at least 5x faster;
 - a locnerf step (the paper: 69x slower than RNR-Nav);
@@ -37,6 +38,8 @@ from workbench.localization.correlation import KeySpectrum, correlate_direct  # 
 from workbench.localization.heatmap import Heatmap  # noqa: E402
 from workbench.localization.localizer import CorrelationLocalizer  # noqa: E402
 from workbench.localization.methods import CorrelationFilter, LocNeRF  # noqa: E402
+from workbench.localization.particle_filter import FilterConfig  # noqa: E402
+from workbench.localization.query_history import HistoryConfig  # noqa: E402
 from workbench.localization.query import rotated_queries  # noqa: E402
 from workbench.localization.replay import LocalizeConfig, load_resources, read_replay  # noqa: E402
 from workbench.rnrmap.config import GridConfig  # noqa: E402
@@ -104,10 +107,13 @@ def main(argv: list[str] | None = None) -> int:
     n_p = 300
     results: dict = {"threads": torch.get_num_threads(), "particles": n_p, "frames": args.frames}
     ours = time_steps(CorrelationFilter(CorrelationLocalizer(encoder, net, rnrmap), n_p, rng), replay, args.frames)
+    single = time_steps(CorrelationFilter(CorrelationLocalizer(encoder, net, rnrmap), n_p, rng,
+                                          FilterConfig(history=HistoryConfig(frames=1))), replay, args.frames)
     direct = time_steps(CorrelationFilter(DirectLocalizer(encoder, net, rnrmap), n_p, rng), replay, args.frames)
     locnerf = time_steps(LocNeRF(encoder, rnrmap, n_p, rng), replay, min(args.frames, 12))
     med = float(np.median(ours))
     results.update({"step_ms_median": round(med, 2), "step_ms_p95": round(float(np.percentile(ours, 95)), 2),
+                    "single_frame_step_ms_median": round(float(np.median(single)), 2),
                     "direct_step_ms_median": round(float(np.median(direct)), 2),
                     "locnerf_step_ms_median": round(float(np.median(locnerf)), 2),
                     "speedup_vs_direct": round(float(np.median(direct)) / med, 2),
@@ -144,7 +150,8 @@ def main(argv: list[str] | None = None) -> int:
     results["map_sizes"] = sizes
     print(f"threads {results['threads']}, {n_p} particles, frames of the shipped teddy sample")
     print(f"rnrmap++-pf tracking step: {med:.1f} ms median, {results['step_ms_p95']:.1f} ms p95 "
-          f"(goal <= {GOAL_MS:.0f} ms: {'PASS' if med <= GOAL_MS else 'BELOW'})")
+          f"(goal <= {GOAL_MS:.0f} ms: {'PASS' if med <= GOAL_MS else 'BELOW'}); on single-frame query maps "
+          f"{results['single_frame_step_ms_median']:.1f} ms")
     print(f"direct conv2d correlation step: {results['direct_step_ms_median']:.1f} ms -> ours {results['speedup_vs_direct']:.1f}x "
           f"faster (goal >= 5x: {'PASS' if results['speedup_vs_direct'] >= 5 else 'BELOW'})")
     print(f"locnerf step: {results['locnerf_step_ms_median']:.1f} ms -> ours {results['speedup_vs_locnerf']:.1f}x faster "

@@ -2,14 +2,16 @@
 frame of a drive, the global heatmap on a map of the same world, scored at the frame's true pose.
 
     .venv/bin/python benchmarks/heatmap_quality.py DRIVE.mcap:MAP.rnrmap ... [--localizer CKPT] [--every 30]
-                                                   [--depth-weight W] [--json OUT.json]
+                                                   [--depth-weight W] [--query-frames N] [--json OUT.json]
 
 A filter's run is chaotic (one frame's look-alike can send it elsewhere for good, and the same run differs
 with the seed or the torch thread count), so two localizers compared by their filters' RR need many runs;
 these figures are deterministic. With --depth-weight W, the heatmap's 5,000 best placements are first
 re-scored with the frame's depth scan on the map's occupancy, as the filter's weights combine them
 (FilterConfig.depth_weight): log softmax(H) + W x the scan's mean log-likelihood per point (the
-log-probabilities are then not reported: the rest of the heatmap is not scored). Reported per drive and in all:
+log-probabilities are then not reported: the rest of the heatmap is not scored). With --query-frames N the query
+map holds each frame and up to N - 1 kept before it, placed by the drive's odometry, as the filter builds it
+(query_history.py; the frames kept are those of the replay, every n-th). Reported per drive and in all:
 - the argmax within 0.5 m of the truth, and one of the 5 best distinct places (0.5 m apart) within 0.5 m;
 - the mean log-probability of the true pose under softmax(H / T) for T = 0.5, 1, 2: what the filter's
   weights read (higher is better; a uniform heatmap scores -log(U V R)). T = 1 best means the heatmap is
@@ -32,6 +34,7 @@ sys.path.insert(0, str(REPO))
 from workbench.localization.depth_scan import SIGMA_M, DepthScan  # noqa: E402
 from workbench.localization.checkpoint import load_localizer, shipped_localizer  # noqa: E402
 from workbench.localization.localizer import CorrelationLocalizer  # noqa: E402
+from workbench.localization.query_history import HistoryConfig, QueryHistory  # noqa: E402
 from workbench.localization.replay import LocalizeConfig, load_resources, read_replay  # noqa: E402
 
 TEMPERATURES = (0.5, 1.0, 2.0)
@@ -64,12 +67,14 @@ def localizer_on(drive: Path, map_path: Path, localizer: Path | None, every: int
 
 
 def score_drive(drive: Path, map_path: Path, localizer: Path | None, every: int,
-                depth_weight: float = 0.0, unseen_m: float | None = SIGMA_M) -> list[dict[str, float]]:
+                depth_weight: float = 0.0, unseen_m: float | None = SIGMA_M,
+                history: HistoryConfig = HistoryConfig(frames=1)) -> list[dict[str, float]]:
     loc, replay, rnrmap = localizer_on(drive, map_path, localizer, every)
     scan = DepthScan(rnrmap, unseen_m=unseen_m) if depth_weight > 0 else None
+    kept = QueryHistory(history)
     rows = []
-    for obs, truth in zip(replay.observations, replay.truth):
-        H = loc.global_heatmap(loc.encode(obs.rgb, obs.depth, obs.K, obs.T))
+    for k, (obs, truth) in enumerate(zip(replay.observations, replay.truth)):
+        H = loc.global_heatmap(loc.encode_frames(*kept.frames(obs, replay.increments[k] if k else None)))
         if scan is not None:
             H = with_depth(H, scan, obs, depth_weight)
         row = {"uniform": -float(np.log(H.logits.numel())),
@@ -102,17 +107,23 @@ def main() -> None:
     ap.add_argument("--unseen-m", type=float, default=SIGMA_M,
                     help="a point in a cell the survey never saw scores as one this far from a wall; negative: by its "
                     "distance, as in a seen cell")
+    ap.add_argument("--query-frames", type=int, default=1,
+                    help="the query map of each frame and up to N - 1 kept before it (1: the single frame)")
+    ap.add_argument("--spacing-m", type=float, default=HistoryConfig.spacing_m,
+                    help="with --query-frames: a frame is kept this far from the last kept one (or turned 10 deg)")
     ap.add_argument("--json", type=Path)
     args = ap.parse_args()
+    history = HistoryConfig(frames=args.query_frames, spacing_m=args.spacing_m)
     per_drive, every_row = {}, []
     for pair in args.pairs:
         drive, _, map_path = pair.rpartition(":")
         rows = score_drive(Path(drive), Path(map_path), args.localizer, args.every, args.depth_weight,
-                           None if args.unseen_m < 0 else args.unseen_m)
+                           None if args.unseen_m < 0 else args.unseen_m, history)
         per_drive[pair] = summary(rows)
         every_row += rows
         print(pair, json.dumps(per_drive[pair]), flush=True)
     result = {"localizer": str(args.localizer or "shipped"), "every": args.every, "depth_weight": args.depth_weight,
+              "query_frames": args.query_frames, "spacing_m": args.spacing_m,
               "unseen_m": args.unseen_m,
               "all": summary(every_row),
               "drives": per_drive}

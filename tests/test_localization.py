@@ -140,15 +140,18 @@ class FakeLocalizer:
     def __init__(self, frame: MapFrame) -> None:
         self.frame = frame
         self.where = (0.0, 0.0, 0.0)
-        self.decoy: tuple[float, float, float] | None = None  # a look-alike place, matching 9 logits better than the truth
+        self.decoy: tuple[float, float, float] | None = None  # a look-alike place, matching 12 logits better than the truth
 
     def encode(self, *args):
+        return None
+
+    def encode_frames(self, frames, placed):
         return None
 
     def global_heatmap(self, query):
         H = _peak(self.frame, self.where)
         if self.decoy is not None:
-            H.logits = torch.maximum(H.logits, _peak(self.frame, self.decoy, height=21.0).logits)
+            H.logits = torch.maximum(H.logits, _peak(self.frame, self.decoy, height=24.0).logits)
         return H
 
     def window_heatmap(self, query, lo, hi, yaw, half):
@@ -251,7 +254,7 @@ def test_a_given_start_is_kept_while_a_look_alike_outscores_it_for_a_few_frames(
     pf = CorrelationFilter(loc, 300, np.random.default_rng(0), FilterConfig())
     obs = Observation(None, None, None, np.eye(4))
     pose = np.array([-3.0, -2.0, 0.3])
-    loc.where, loc.decoy = tuple(pose), (4.0, 3.0, -2.0)  # the corridor turned about: it matches 9 logits better
+    loc.where, loc.decoy = tuple(pose), (4.0, 3.0, -2.0)  # the corridor turned about: it matches 12 logits better
     pf.start(obs, pose)
     step = np.array([0.1, 0.0, 0.02])
     errors = []

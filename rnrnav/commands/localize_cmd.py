@@ -43,6 +43,9 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--depth-weight", type=float, default=0.0, metavar="W",
                    help="the filters also weigh each particle by the depth image's likelihood on the map's "
                    "occupancy, to the power W x points (beside the paper; 0: the heatmap alone)")
+    p.add_argument("--query-frames", type=int, default=3, metavar="N",
+                   help="the filters' query map holds this frame and up to N - 1 kept before it (each 0.1 m or 10 deg "
+                   "from the last), placed by the odometry (1: the paper's single frame)")
     p.add_argument("--angles", type=int, help="R, discrete headings (default: the localizer's, 36)")
     p.add_argument("--pose-source", default="auto", help="what the estimate is scored against")
     p.add_argument("--seed", type=int, default=0)
@@ -83,7 +86,7 @@ def run(args: argparse.Namespace) -> int:
                                 args.angles, args.max_frames, args.pose_source, not args.no_rrd, args.force,
                                 progress=not args.json, rrd_path=args.rrd, connect=check_connect(args.connect),
                                 start_from_truth=args.start_from_truth, recovery=args.recovery,
-                                depth_weight=args.depth_weight))
+                                depth_weight=args.depth_weight, query_frames=args.query_frames))
 
     for warning in m.get("warnings", []):
         print(f"rnrnav: warning: {warning}", file=sys.stderr)

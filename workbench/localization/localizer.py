@@ -4,6 +4,7 @@ query map, its rotations, F_q, and the heatmap, globally (FFT) or in a window ar
 from __future__ import annotations
 
 import math
+from typing import Any
 
 import numpy as np
 import torch
@@ -44,6 +45,16 @@ class CorrelationLocalizer:
                ) -> tuple[torch.Tensor, torch.Tensor]:
         """The query map of one standardised frame (only its height, roll and pitch are taken from T)."""
         return query_map(self.encoder, rgb, depth, K, T_world_camera, self.q)
+
+    @torch.no_grad()
+    def encode_frames(self, frames: list[Any], placed: np.ndarray) -> tuple[torch.Tensor, torch.Tensor]:
+        """The query map of several observations (rgb, depth, K, T), each at its planar pose in the
+        first one's egocentric grid (QueryHistory.frames)."""
+        if len(frames) == 1:
+            f = frames[0]
+            return self.encode(f.rgb, f.depth, f.K, f.T)
+        return query_map(self.encoder, torch.cat([f.rgb for f in frames]), torch.cat([f.depth for f in frames]),
+                         torch.cat([f.K for f in frames]), np.stack([f.T for f in frames]), self.q, placed)
 
     @torch.no_grad()
     def global_heatmap(self, query: tuple[torch.Tensor, torch.Tensor]) -> Heatmap:

@@ -22,6 +22,7 @@ from workbench.localization.localizer import CorrelationLocalizer
 from workbench.localization.method_names import ENCODER_OF, METHODS  # noqa: F401 - re-exported
 from workbench.localization.particle_filter import FilterConfig, MotionNoise, ParticleFilter, sample_motion, weighted_mean
 from workbench.localization.pose2d import compose, egocentric, wrap_angle
+from workbench.localization.query_history import QueryHistory
 from workbench.localization.render_probe import camera_directions, camera_pose, ray_depths, render_small
 from workbench.rnrmap.camera import ray_depth, scale_intrinsics_t
 from workbench.rnrmap.mapfile import OCC_FREE, RNRMap
@@ -96,6 +97,8 @@ class CorrelationFilter:
         self.rival_age = 0
         self.scan = DepthScan(loc.map) if cfg.depth_weight > 0 else None
         self.points = np.zeros((0, 2))  # this frame's depth scan (egocentric floor points)
+        self.history = QueryHistory(cfg.history)
+        self.query_frames = 1  # the frames in the last query map
 
     def _depth(self, pf: ParticleFilter) -> np.ndarray | None:
         """depth_weight x the depth scan's mean log-likelihood at each particle; None without a depth term."""
@@ -103,13 +106,21 @@ class CorrelationFilter:
             return None
         return self.cfg.depth_weight * self.scan.log_likelihood(self.points, pf.particles)
 
-    def _observe(self, obs: Observation) -> Any:
+    def _observe(self, obs: Observation, d: np.ndarray | None) -> Any:
+        """This frame's query map (with the frames kept before it; d: the increment since the last frame,
+        None on the first) and its depth scan."""
         if self.scan is not None:
             self.points = self.scan.points(obs)
-        return self.loc.encode(obs.rgb, obs.depth, obs.K, obs.T)
+        frames, placed = self.history.frames(obs, d)
+        self.query_frames = len(frames)
+        return self.loc.encode_frames(frames, placed)
+
+    def _single(self, obs: Observation, query: Any) -> Any:
+        """The query map of this frame alone (the query itself when the history held no other)."""
+        return query if self.query_frames == 1 else self.loc.encode(obs.rgb, obs.depth, obs.K, obs.T)
 
     def start(self, obs: Observation, prior: np.ndarray | None) -> StepResult:
-        query = self._observe(obs)
+        query = self._observe(obs, None)
         if prior is None:
             H, search = self.loc.global_heatmap(query), "global"
             self.pf.init_from_heatmap(H)
@@ -136,7 +147,7 @@ class CorrelationFilter:
         self.pf.predict(d)
         if self.candidate is not None:
             self.candidate = compose(self.candidate, d)
-        query = self._observe(obs)
+        query = self._observe(obs, d)
         H, search = self._heatmap(self.pf, query)
         collapsed = self.pf.track_score(H.raw_score())
         self.pf.injected = 0
@@ -151,9 +162,11 @@ class CorrelationFilter:
             periodic = cfg.global_check_every > 0 and self.frames % cfg.global_check_every == 0
             check = search != "global" and (self.suspect > 0 or periodic)
             if collapsed or check:  # look everywhere: is some other place a much better match?
-                G = H if search == "global" else self.loc.global_heatmap(query)
+                single = self._single(obs, query)  # compared on this frame alone (FilterConfig.global_gap)
+                Hs = H if single is query else self._heatmap(self.pf, single)[0]
+                G = Hs if search == "global" else self.loc.global_heatmap(single)
                 # a blank view matches badly everywhere (collapsed, not beaten)
-                beaten = G.raw_score() > H.raw_score() + cfg.global_gap
+                beaten = G.raw_score() > Hs.raw_score() + cfg.global_gap
                 if cfg.recovery == "rival":
                     if beaten and search != "global":
                         self.rival = ParticleFilter(self.n, self.rng, cfg)
@@ -165,6 +178,7 @@ class CorrelationFilter:
                     if self.suspect >= cfg.global_confirm:
                         self.pf.inject(G)
                         H, search, self.suspect = G, "global", 0
+                        self.history.reset()  # the frames kept may be from before a kidnapping
         self.pf.update(H, self._depth(self.pf))
         return self._result(H, search)
 

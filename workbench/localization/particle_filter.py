@@ -13,6 +13,7 @@ import numpy as np
 from workbench.localization.heatmap import Heatmap
 from workbench.localization.method_names import RECOVERIES
 from workbench.localization.pose2d import wrap_angle
+from workbench.localization.query_history import HistoryConfig
 
 MAX_PARTICLES = 500  # the paper's
 
@@ -60,6 +61,10 @@ class FilterConfig:
     # 6, not 3: on held-out apartments 31-36 (two seeds each) a gap of 3 injected the cloud into
     # look-alike rooms while it was tracking well; mean RR 78.2 % at 6, 69.0 % at 3, 74.9 % at 9,
     # against odometry alone's 71.8 % (docs/results/localization.md, "The motion model's turn").
+    # The recovery compares single frames even when the filter's query holds several (query_history.py):
+    # their scores run higher everywhere, look-alikes included, and frames kept from before a kidnapping
+    # are placed wrong by the odometry (held-out apartments kidnapped at 30 s: 59.2 % RR with a gap of 9 on
+    # three-frame queries, against 65.9 % on single frames).
     global_gap: float = 6.0
     global_confirm: int = 3
     # The confirming frames' global bests must be one place, carried by the odometry from frame to frame,
@@ -82,6 +87,9 @@ class FilterConfig:
     # the map's occupancy (depth_scan.py, AMCL's likelihood field) to this power, the mean log-likelihood
     # per point times depth_weight. The heatmap tells places apart, the depth scan pins the pose within one.
     depth_weight: float = 0.0
+    # The query map holds this frame and the last ones kept before it, placed by the odometry
+    # (query_history.py); frames = 1 is the paper's single frame.
+    history: HistoryConfig = HistoryConfig()
 
     def __post_init__(self) -> None:
         if self.recovery not in RECOVERIES:  # a misspelt one would silently run "inject"

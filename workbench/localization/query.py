@@ -1,5 +1,6 @@
 """The query map (section III-B): one RGB-D frame registered egocentrically, the camera at the centre of a
-32 x 32-cell grid heading along +x, then turned into R discrete headings with eq. 7 before F_q."""
+32 x 32-cell grid heading along +x (with query_history.py, the frames just before it beside it, where the
+odometry places them), then turned into R discrete headings with eq. 7 before F_q."""
 
 from __future__ import annotations
 
@@ -10,7 +11,7 @@ import torch
 
 from workbench.rnrmap.config import GridConfig
 from workbench.rnrmap.model import RNRMapModel
-from workbench.rnrmap.registration import MapFrame, normalized, rotate_map
+from workbench.rnrmap.registration import MapFrame, fuse, normalized, rotate_map
 from workbench.localization.pose2d import egocentric
 
 QUERY_CELLS = 32  # 8 x 8 m at 0.25 m cells
@@ -25,12 +26,27 @@ def query_frame(cell_m: float, cells: int = QUERY_CELLS) -> MapFrame:
 
 @torch.no_grad()
 def query_map(model: RNRMapModel, rgb: torch.Tensor, depth: torch.Tensor, K: torch.Tensor,
-              T_world_camera: np.ndarray, cells: int = QUERY_CELLS) -> tuple[torch.Tensor, torch.Tensor]:
-    """M_q (D, cells, cells), N_q (cells, cells) of one standardised frame (rgb (1, 3, H, W), depth (1, H, W),
-    K (1, 3, 3)); T_world_camera is the gravity-aligned pose, of which only height, roll and pitch are used."""
-    T = torch.from_numpy(egocentric(T_world_camera)).float()[None]
-    S, N = model.local_maps(rgb, depth, K, T, query_frame(model.config.grid.cell_m, cells))
-    return normalized(S, N)[0], N[0]
+              T_world_camera: np.ndarray, cells: int = QUERY_CELLS, placed: np.ndarray | None = None
+              ) -> tuple[torch.Tensor, torch.Tensor]:
+    """M_q (D, cells, cells), N_q (cells, cells) of B standardised frames (rgb (B, 3, H, W), depth (B, H, W),
+    K (B, 3, 3)), fused. T_world_camera (4, 4) or (B, 4, 4) gives each one's height, roll and pitch (the
+    gravity alignment); placed (B, 3) each one's planar pose in the egocentric grid (None: one frame, at
+    its centre heading along +x)."""
+    T_all = np.asarray(T_world_camera, float).reshape(-1, 4, 4)
+    if placed is None:
+        placed = np.zeros((len(T_all), 3))
+    T = torch.from_numpy(np.stack([planar_transform(p) @ egocentric(t) for p, t in zip(placed, T_all)])).float()
+    S, N = fuse(*model.local_maps(rgb, depth, K, T, query_frame(model.config.grid.cell_m, cells)))
+    return normalized(S, N), N
+
+
+def planar_transform(pose: np.ndarray) -> np.ndarray:
+    """The (4, 4) rigid motion of a planar pose (x, y, yaw) about the z axis."""
+    c, s = math.cos(pose[2]), math.sin(pose[2])
+    T = np.eye(4)
+    T[:2, :2] = [[c, -s], [s, c]]
+    T[:2, 3] = pose[:2]
+    return T
 
 
 def headings(R: int) -> torch.Tensor:

@@ -31,6 +31,7 @@ from workbench.localization.method_names import DEFAULT_ODOM_NOISE, ENCODER_OF, 
 from workbench.localization.methods import (CorrelationArgmax, CorrelationFilter, LocNeRF,
                                             Observation, OdometryOnly, RenderOptimization, free_area_m2)
 from workbench.localization.particle_filter import FilterConfig, particle_count
+from workbench.localization.query_history import HistoryConfig
 from workbench.truth_frame import ground_truth_to_map
 from workbench.provenance import checkpoint_identity, machine
 from workbench.localization.pose2d import between, compose, planar_pose, wrap_angle
@@ -69,6 +70,7 @@ class LocalizeConfig:
     start_from_truth: bool = False  # start at the true first pose (as odometry alone does), not a global search
     recovery: str = "inject"  # the filters' answer to a better match elsewhere (FilterConfig.recovery)
     depth_weight: float = 0.0  # the filters' depth-scan term beside the heatmap (FilterConfig.depth_weight)
+    query_frames: int = HistoryConfig.frames  # the filters' query map: this frame and the ones kept before it
 
 
 @dataclass
@@ -202,7 +204,8 @@ def make_method(config: LocalizeConfig, rnrmap: RNRMap, encoder: Any, rng: np.ra
     loc = CorrelationLocalizer(encoder, net, rnrmap, config.angles)
     if not m.endswith("-pf"):
         return CorrelationArgmax(loc)
-    return CorrelationFilter(loc, n, rng, FilterConfig(recovery=config.recovery, depth_weight=config.depth_weight))
+    return CorrelationFilter(loc, n, rng, FilterConfig(recovery=config.recovery, depth_weight=config.depth_weight,
+                                                       history=HistoryConfig(frames=config.query_frames)))
 
 
 def used_checkpoints(config: LocalizeConfig, described: dict[str, Any]) -> list[str]:
@@ -240,6 +243,8 @@ def _localize(config: LocalizeConfig) -> dict[str, Any]:
         raise UserInputError(None, "--every must be at least 1")
     if not config.depth_weight >= 0:  # also refuses NaN
         raise UserInputError(None, "--depth-weight must be 0 or more")
+    if config.query_frames < 1:
+        raise UserInputError(None, "--query-frames must be at least 1")
     rnrmap, gravity, encoder, described = load_resources(config)
     replay = read_replay(config, gravity, rnrmap)
     rng = np.random.default_rng(config.seed)
@@ -297,6 +302,7 @@ def _localize(config: LocalizeConfig) -> dict[str, Any]:
         "start": "given" if config.start is not None else ("global" if global_start else "ground truth"),
         "recovery": config.recovery if config.method.endswith("-pf") else None,
         "depth_weight": config.depth_weight if config.method.endswith("-pf") else None,
+        "query_frames": config.query_frames if config.method.endswith("-pf") else None,
         "encoder": described["encoder"], "variant": described["variant"],
         "checkpoints": [checkpoint_identity(d) for d in used_checkpoints(config, described)], "machine": machine(),
         "odometry_baseline": {"e_dist_m": round(float(dead_m.mean()), 4), "e_ori_deg": round(float(dead_deg.mean()), 3),
