@@ -10,6 +10,7 @@ from workbench.localization.localizer import CorrelationLocalizer
 from workbench.localization.methods import (CorrelationArgmax, CorrelationFilter, Observation, OdometryOnly,
                                             RenderOptimization, StepResult, free_area_m2)
 from workbench.localization.particle_filter import FilterConfig, particle_count
+from workbench.localization.query_history import HistoryConfig
 from workbench.rnrmap.mapfile import RNRMap
 from workbench.rnrmap.model import RNRMapModel
 
@@ -78,9 +79,12 @@ class LocalizedOptimization:
 
 def make_tracker(method: str, loc: CorrelationLocalizer, encoder: RNRMapModel, rnrmap: RNRMap,
                  rng: np.random.Generator, depth_weight: float = 0.0):
-    """A fresh tracker for one episode; `depth_weight` > 0 adds the depth scan to rnrnav's filter (beside the paper)."""
+    """A fresh tracker for one episode; `depth_weight` > 0 adds the depth scan to rnrnav's filter (beside the paper).
+    rnrnav's filter reads single-frame query maps: with three (what `rnrnav localize` uses) a step cost 74.8 ms
+    against 35.6 in benchmarks/bench_navigate.py, over the 40 ms goal, and navigation was not measured with them."""
     if method == "rnrnav":
-        return CorrelationFilter(loc, particle_count(free_area_m2(rnrmap)), rng, FilterConfig(depth_weight=depth_weight))
+        return CorrelationFilter(loc, particle_count(free_area_m2(rnrmap)), rng,
+                                 FilterConfig(depth_weight=depth_weight, history=HistoryConfig(frames=1)))
     if method == "rnrmap-optim":
         return LocalizedOptimization(loc, RenderOptimization(encoder, rnrmap, rng, scale=OPTIM_SCALE))
     if method == "odometry":
