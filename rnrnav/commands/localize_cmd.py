@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import math
 import sys
 from pathlib import Path
 
@@ -13,6 +14,7 @@ from rnrnav.output import print_result
 
 def register(sub: argparse._SubParsersAction) -> None:
     from workbench.localization.method_names import DEFAULT_ODOM_NOISE, METHODS, RECOVERIES  # light: no torch at parse time
+    from workbench.localization.query_history import HistoryConfig  # numpy only
 
     p = sub.add_parser("localize", help="replay a session against a map and score a localization method",
                        description="Replay a recorded session against a map: per frame a pose estimate (x, y, heading "
@@ -43,9 +45,10 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--depth-weight", type=float, default=0.0, metavar="W",
                    help="the filters also weigh each particle by the depth image's likelihood on the map's "
                    "occupancy, to the power W x points (beside the paper; 0: the heatmap alone)")
-    p.add_argument("--query-frames", type=int, default=3, metavar="N",
-                   help="the filters' query map holds this frame and up to N - 1 kept before it (each 0.1 m or 10 deg "
-                   "from the last), placed by the odometry (1: the paper's single frame)")
+    h = HistoryConfig()
+    p.add_argument("--query-frames", type=int, default=h.frames, metavar="N",
+                   help=f"the filters' query map holds this frame and up to N - 1 kept before it (each {h.spacing_m:g} m "
+                   f"or {math.degrees(h.spacing_yaw):g} deg from the last), placed by the odometry (1: the paper's single frame)")
     p.add_argument("--angles", type=int, help="R, discrete headings (default: the localizer's, 36)")
     p.add_argument("--pose-source", default="auto", help="what the estimate is scored against")
     p.add_argument("--seed", type=int, default=0)

@@ -50,9 +50,6 @@ class CorrelationLocalizer:
     def encode_frames(self, frames: list[Any], placed: np.ndarray) -> tuple[torch.Tensor, torch.Tensor]:
         """The query map of several observations (rgb, depth, K, T), each at its planar pose in the
         first one's egocentric grid (QueryHistory.frames)."""
-        if len(frames) == 1:
-            f = frames[0]
-            return self.encode(f.rgb, f.depth, f.K, f.T)
         return query_map(self.encoder, torch.cat([f.rgb for f in frames]), torch.cat([f.depth for f in frames]),
                          torch.cat([f.K for f in frames]), np.stack([f.T for f in frames]), self.q, placed)
 

@@ -9,6 +9,7 @@ import math
 import numpy as np
 import torch
 
+from recorders.sim.jackal import planar_matrix
 from workbench.rnrmap.config import GridConfig
 from workbench.rnrmap.model import RNRMapModel
 from workbench.rnrmap.registration import MapFrame, fuse, normalized, rotate_map
@@ -35,18 +36,9 @@ def query_map(model: RNRMapModel, rgb: torch.Tensor, depth: torch.Tensor, K: tor
     T_all = np.asarray(T_world_camera, float).reshape(-1, 4, 4)
     if placed is None:
         placed = np.zeros((len(T_all), 3))
-    T = torch.from_numpy(np.stack([planar_transform(p) @ egocentric(t) for p, t in zip(placed, T_all)])).float()
+    T = torch.from_numpy(np.stack([planar_matrix(*p) @ egocentric(t) for p, t in zip(placed, T_all)])).float()
     S, N = fuse(*model.local_maps(rgb, depth, K, T, query_frame(model.config.grid.cell_m, cells)))
     return normalized(S, N), N
-
-
-def planar_transform(pose: np.ndarray) -> np.ndarray:
-    """The (4, 4) rigid motion of a planar pose (x, y, yaw) about the z axis."""
-    c, s = math.cos(pose[2]), math.sin(pose[2])
-    T = np.eye(4)
-    T[:2, :2] = [[c, -s], [s, c]]
-    T[:2, 3] = pose[:2]
-    return T
 
 
 def headings(R: int) -> torch.Tensor:
