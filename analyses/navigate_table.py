@@ -22,6 +22,7 @@ DEPTH_CHECK = "+depth-check"
 CONFIRM = "+goal-confirmed"
 KEYFRAMES = "+goal-from-keyframes"
 DEPTH_FILTER = "+depth-scan"  # rnrnav's filter also weighing the depth scan (navigate --depth-weight)
+SINGLE_FRAME = "+single-frame"  # rnrnav's filter on single-frame query maps (navigate --query-frames 1, the paper's)
 START_VIEWS = "+start-from-keyframes"  # the tracker started where the first image is found among the keyframes
 GOAL_VARIANTS = {ORACLE: "oracle goal", DEPTH_CHECK: "goal re-ranked by its depth", CONFIRM: "goal confirmed on arrival",
                  KEYFRAMES: "goal found among the map's keyframes"}
@@ -34,7 +35,8 @@ def row_key(metrics: dict[str, Any]) -> str:
     variant = (ORACLE if goal.startswith("oracle") else DEPTH_CHECK if "depth check" in goal
                else CONFIRM if "confirmed on arrival" in goal else KEYFRAMES if "keyframes" in goal else "")
     start = START_VIEWS if "keyframes" in str(metrics.get("start", "")) else ""
-    return metrics["method"] + (DEPTH_FILTER if metrics.get("depth_weight") else "") + start + variant
+    single = SINGLE_FRAME if metrics.get("query_frames") == 1 else ""
+    return metrics["method"] + single + (DEPTH_FILTER if metrics.get("depth_weight") else "") + start + variant
 
 
 def row_name(key: str) -> tuple[str, list[float | None]]:
@@ -45,11 +47,15 @@ def row_name(key: str) -> tuple[str, list[float | None]]:
     base = base[: len(base) - len(START_VIEWS)] if start else base
     depth = base.endswith(DEPTH_FILTER)
     base = base[: len(base) - len(DEPTH_FILTER)] if depth else base
+    single = base.endswith(SINGLE_FRAME)
+    base = base[: len(base) - len(SINGLE_FRAME)] if single else base
     name, *paper = PAPER_TABLE_III.get(base, (base, None, None, None, None))
-    parts = (["filter weighing the depth scan"] if depth else []) + (
+    parts = (["single-frame query maps"] if single else []) + (["filter weighing the depth scan"] if depth else []) + (
         ["started from the map's keyframes"] if start else []) + ([GOAL_VARIANTS[suffix]] if suffix else [])
     if not parts:
         return name, paper
+    if parts == ["single-frame query maps"]:
+        return f"{name}, single-frame query maps (the paper's)", paper
     beside = depth or start or suffix not in ("", ORACLE)
     tag = "; ".join((["ablation"] if suffix == ORACLE else []) + (["beside the protocol"] if beside else []))
     return f"{', '.join([name, *parts])} ({tag})", [None] * 4

@@ -42,6 +42,7 @@ from recorders.sim.worlds import make_world
 from workbench.localization.checkpoint import load_localizer, shipped_localizer
 from workbench.localization.localizer import CorrelationLocalizer
 from workbench.localization.pose2d import planar_pose
+from workbench.localization.query_history import HistoryConfig
 from workbench.mapping import BuildMapConfig, build_map
 from workbench.navigation.method_names import NAV_ENCODER_OF, NAV_METHODS
 from workbench.navigation.goal_confirmation import (CANDIDATE_SEPARATION_M, GOAL_CANDIDATES, GoalConfirmation,
@@ -100,6 +101,7 @@ class NavigateConfig:
     depth_weight: float = 0.0  # rnrnav's filter also weighs the depth scan (FilterConfig.depth_weight; beside the paper)
     start: str = "heatmap"  # "views": the tracker starts where the first image is found among the map's keyframes
     # (the heatmap's global start where none matches; beside the paper)
+    query_frames: int = HistoryConfig.frames  # rnrnav's filter: this frame and the ones kept before it (1: the paper's)
 
 
 def viewpoints(world: World) -> list[tuple[str, tuple[float, float, float]]]:
@@ -285,6 +287,8 @@ def _navigate_world(config: NavigateConfig) -> dict[str, Any]:
                              "start (it is the baseline)")
     if not config.depth_weight >= 0:  # also refuses NaN
         raise UserInputError(None, "--depth-weight must be 0 or more")
+    if config.query_frames < 1:
+        raise UserInputError(None, "--query-frames must be at least 1")
     pairs = episode_pairs(config.pairs, len(points))
     out = Path(config.out)
     if out.exists() and not out.is_dir():
@@ -380,7 +384,8 @@ def _navigate_world(config: NavigateConfig) -> dict[str, Any]:
             robot.observe()
             episode = Episode(goal_cam_est, base_of(goal_cam_est, offset), score, [], "goal_not_localized", [])
         else:
-            tracker = make_tracker(config.method, loc, encoder, rnrmap, np.random.default_rng(ep_seed), config.depth_weight)
+            tracker = make_tracker(config.method, loc, encoder, rnrmap, np.random.default_rng(ep_seed), config.depth_weight,
+                                   config.query_frames)
             episode = navigate(loop_robot, tracker, grid, goal_cam_est, score, nav, prior, on_step, confirm)
         robot.finish()
         loc_ms += [s.loc_ms for s in episode.steps]
@@ -478,6 +483,7 @@ def summarize(config: NavigateConfig, rows: list[dict[str, Any]], loc_ms: list[f
         "max_steps": config.max_steps, "resolution": list(NAV_RESOLUTION),
         "goal": "oracle (ablation: the goal's true pose)" if config.oracle_goal else GOAL_LABELS[config.goal_check],
         "depth_weight": config.depth_weight if config.method == "rnrnav" else None,
+        "query_frames": config.query_frames if config.method == "rnrnav" else None,
         "start": "true start (the baseline)" if config.method == "odometry" else START_LABELS[config.start],
         "localized_goal_error_m_median": round(float(np.median([r["localized_goal_error_m"] for r in rows])), 3),
         "checkpoints": [checkpoint_identity(d) for d in used_checkpoints(config.method)], "machine": machine(),

@@ -4,9 +4,10 @@
 
 Input: the shipped 36-frame fr3_teddy sample, imported and mapped (shipped rnrmap++ encoder and localizer)
 at run time. Timed, all in this process on the same frames:
-- the tracking step of rnrmap++-pf (encode the frame and the two kept before it, query map, rotations, F_q,
+- the tracking step of rnrmap++-pf (encode the frame, bin it with the two kept before it, rotations, F_q,
   correlation in a window around the cloud, filter update); goal at most 34 ms median (the paper's GPU
-  figure); beside it the same step on a single-frame query map (`--query-frames 1`, the paper's);
+  figure); beside it the same step on a single-frame query map (`--query-frames 1`, the paper's), and the
+  query map alone: one frame, three, and three each encoded again (what each step did before 2026-12-21);
 - the same step with the correlation done directly (a grouped conv2d of every heading over the whole map):
   goal ours at least 5x faster;
 - a locnerf step (the paper: 69x slower than RNR-Nav);
@@ -89,6 +90,27 @@ def timed_global(loc: CorrelationLocalizer, query) -> float:
     return 1000 * (time.perf_counter() - t0)
 
 
+def timed_query_maps(loc: CorrelationLocalizer, replay, reps: int = 11) -> dict[str, float]:
+    """ms of a step's query map, interleaved: one frame; three as the filter builds them (this frame
+    encoded, the two kept before it binned again where the odometry puts them); three each encoded again
+    (the cost of the code before 2026-12-21, which encoded every kept frame at every step)."""
+    obs = replay.observations[1:4]
+    placed = np.array([[0.0, 0.0, 0.0], [-0.1, 0.02, -0.17], [-0.2, 0.05, -0.35]])
+    kept = [loc.codes(o.rgb, o.depth, o.K, o.T) for o in obs[1:]]
+    times: dict[str, list[float]] = {"one_frame": [], "three_frames": [], "three_frames_each_encoded": []}
+    for _ in range(reps):
+        t0 = time.perf_counter()
+        loc.encode(obs[0].rgb, obs[0].depth, obs[0].K, obs[0].T)
+        t1 = time.perf_counter()
+        loc.combine([loc.codes(obs[0].rgb, obs[0].depth, obs[0].K, obs[0].T)] + kept, placed)
+        t2 = time.perf_counter()
+        loc.combine([loc.codes(o.rgb, o.depth, o.K, o.T) for o in obs], placed)
+        t3 = time.perf_counter()
+        for name, ms in zip(times, (t1 - t0, t2 - t1, t3 - t2)):
+            times[name].append(1000 * ms)
+    return {k: round(float(np.median(v)), 2) for k, v in times.items()}
+
+
 @torch.no_grad()
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
@@ -118,6 +140,7 @@ def main(argv: list[str] | None = None) -> int:
                     "locnerf_step_ms_median": round(float(np.median(locnerf)), 2),
                     "speedup_vs_direct": round(float(np.median(direct)) / med, 2),
                     "speedup_vs_locnerf": round(float(np.median(locnerf)) / med, 2)})
+    results["query_map_ms_median"] = timed_query_maps(CorrelationLocalizer(encoder, net, rnrmap), replay)
     sizes = {}
     fe_cells = network.F_E_CELLS
     for cells in (64, 128, 256):
@@ -152,6 +175,9 @@ def main(argv: list[str] | None = None) -> int:
     print(f"rnrmap++-pf tracking step: {med:.1f} ms median, {results['step_ms_p95']:.1f} ms p95 "
           f"(goal <= {GOAL_MS:.0f} ms: {'PASS' if med <= GOAL_MS else 'BELOW'}); on single-frame query maps "
           f"{results['single_frame_step_ms_median']:.1f} ms")
+    q = results["query_map_ms_median"]
+    print(f"query map: one frame {q['one_frame']:.1f} ms, three frames {q['three_frames']:.1f} ms (two of them kept "
+          f"from earlier steps), three each encoded again {q['three_frames_each_encoded']:.1f} ms")
     print(f"direct conv2d correlation step: {results['direct_step_ms_median']:.1f} ms -> ours {results['speedup_vs_direct']:.1f}x "
           f"faster (goal >= 5x: {'PASS' if results['speedup_vs_direct'] >= 5 else 'BELOW'})")
     print(f"locnerf step: {results['locnerf_step_ms_median']:.1f} ms -> ours {results['speedup_vs_locnerf']:.1f}x faster "

@@ -74,7 +74,8 @@ def score_drive(drive: Path, map_path: Path, localizer: Path | None, every: int,
     kept = QueryHistory(history)
     rows = []
     for k, (obs, truth) in enumerate(zip(replay.observations, replay.truth)):
-        H = loc.global_heatmap(loc.encode_frames(*kept.frames(obs, replay.increments[k] if k else None)))
+        own = loc.codes(obs.rgb, obs.depth, obs.K, obs.T)
+        H = loc.global_heatmap(loc.combine(*kept.frames(own, replay.increments[k] if k else None)))
         if scan is not None:
             H = with_depth(H, scan, obs, depth_weight)
         row = {"uniform": -float(np.log(H.logits.numel())),

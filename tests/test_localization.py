@@ -145,7 +145,10 @@ class FakeLocalizer:
     def encode(self, *args):
         return None
 
-    def encode_frames(self, frames, placed):
+    def codes(self, *args):
+        return None
+
+    def combine(self, codes, placed):
         return None
 
     def global_heatmap(self, query):

@@ -38,18 +38,20 @@ def test_one_frame_history_is_the_single_frame_query():
 
 
 def test_a_frame_placed_one_metre_ahead_registers_four_cells_further_along_x(sample_session):
-    """(The `weight` variant: with positional encoding the codes and weights also depend on the position.)"""
-    from workbench.localization.query import query_map
+    """A kept frame's codes, encoded once, are binned again where the odometry has moved it."""
+    from workbench.localization.query import binned_query, frame_codes, query_map
     from workbench.rnrmap.checkpoint import load_checkpoint, shipped
     from workbench.rnrmap.dataset import load_scene
 
-    enc, _ = load_checkpoint(shipped("weight"))
+    enc, _ = load_checkpoint(shipped("rnrmap++"))
     scene = load_scene(sample_session, every=6)
     rgb, depth, K, T = scene.rgb[:1].float() / 255, scene.depth[:1], scene.K[:1], scene.T[0].double().numpy()
-    _, N0 = query_map(enc, rgb, depth, K, T, placed=np.zeros((1, 3)))
-    _, N1 = query_map(enc, rgb, depth, K, T, placed=np.array([[1.0, 0.0, 0.0]]))  # 0.25 m cells
-    assert N0.sum() > 0
+    codes = frame_codes(enc, rgb, depth, K, T)
+    M0, N0 = binned_query([codes], np.zeros((1, 3)), 0.25)
+    M_one, N_one = query_map(enc, rgb, depth, K, T)
+    assert N0.sum() > 0 and torch.equal(N0, N_one) and torch.equal(M0, M_one)  # the single frame's query map
+    M1, N1 = binned_query([codes], np.array([[1.0, 0.0, 0.0]]), 0.25)  # 0.25 m cells
     assert torch.allclose(N1[4:], N0[:-4], atol=1e-12) and float(N1[:4].sum()) == 0.0
-    _, N2 = query_map(enc, torch.cat([rgb, rgb]), torch.cat([depth, depth]), torch.cat([K, K]), np.stack([T, T]),
-                      placed=np.array([[0.0, 0.0, 0.0], [1.0, 0.0, 0.0]]))
+    assert torch.allclose(M1[:, 4:], M0[:, :-4], atol=1e-6)  # the same codes, moved
+    _, N2 = binned_query([codes, codes], np.array([[0.0, 0.0, 0.0], [1.0, 0.0, 0.0]]), 0.25)
     assert torch.allclose(N2, N0 + N1, atol=1e-12)  # two frames: their weights add up

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import math
 from pathlib import Path
 
 from rnrnav.arguments import add_rerun_arguments, check_connect, serve_if_asked
@@ -10,6 +11,7 @@ from rnrnav.output import print_result
 
 
 def register(sub: argparse._SubParsersAction) -> None:
+    from workbench.localization.query_history import HistoryConfig  # numpy only
     from workbench.navigation.method_names import NAV_METHODS  # light: no torch at parse time
 
     p = sub.add_parser("navigate", help="image-goal navigation episodes in a simulated world (Table III protocol)",
@@ -41,6 +43,11 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--depth-weight", type=float, default=0.0, metavar="W",
                    help="beside the paper: rnrnav's filter also weighs each particle by the depth image's likelihood "
                    "on the map's occupancy (as `localize --depth-weight`; 0: the heatmap alone)")
+    h = HistoryConfig()
+    p.add_argument("--query-frames", type=int, default=h.frames, metavar="N",
+                   help=f"rnrnav's filter reads a query map of this frame and up to N - 1 kept before it (each "
+                   f"{h.spacing_m:g} m or {math.degrees(h.spacing_yaw):g} deg from the last), placed by the odometry, as "
+                   "`localize` (1: the paper's single frame)")
     p.add_argument("--start", choices=("heatmap", "views"), default="heatmap",
                    help="beside the paper: views starts the tracker where the first image is found among the map's "
                    "keyframes (as --goal-check views finds the goal), the heatmap's global start where none matches")
@@ -67,7 +74,7 @@ def run(args: argparse.Namespace) -> int:
                                       args.seed, args.max_steps, args.min_goal_score, args.oracle_goal,
                                       not args.no_rrd, args.force, progress=not args.json, rrd_path=args.rrd,
                                       connect=check_connect(args.connect), goal_check=args.goal_check, start=args.start,
-                                      depth_weight=args.depth_weight))
+                                      depth_weight=args.depth_weight, query_frames=args.query_frames))
     print_result(args.json, m, lambda: (
         f"{m['method']} in {m['world']}: {m['episodes']} episodes, success {100 * m['success_rate']:.1f} % "
         f"(1 m: {100 * m['success_rate_1m']:.1f} %), SPL {m['spl']:.3f}, {m['collisions']} collided, "

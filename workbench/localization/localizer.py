@@ -13,7 +13,7 @@ import torch.nn.functional as F
 from workbench.localization.correlation import KeySpectrum, correlate_window
 from workbench.localization.heatmap import Heatmap
 from workbench.localization.network import LocalizerNet
-from workbench.localization.query import headings, query_map, rotated_queries
+from workbench.localization.query import FrameCodes, binned_query, frame_codes, headings, query_map, rotated_queries
 from workbench.rnrmap.mapfile import RNRMap
 from workbench.rnrmap.model import RNRMapModel
 from workbench.rnrmap.registration import observed
@@ -46,12 +46,14 @@ class CorrelationLocalizer:
         """The query map of one standardised frame (only its height, roll and pitch are taken from T)."""
         return query_map(self.encoder, rgb, depth, K, T_world_camera, self.q)
 
-    @torch.no_grad()
-    def encode_frames(self, frames: list[Any], placed: np.ndarray) -> tuple[torch.Tensor, torch.Tensor]:
-        """The query map of several observations (rgb, depth, K, T), each at its planar pose in the
-        first one's egocentric grid (QueryHistory.frames)."""
-        return query_map(self.encoder, torch.cat([f.rgb for f in frames]), torch.cat([f.depth for f in frames]),
-                         torch.cat([f.K for f in frames]), np.stack([f.T for f in frames]), self.q, placed)
+    def codes(self, rgb: torch.Tensor, depth: torch.Tensor, K: torch.Tensor, T_world_camera: np.ndarray) -> FrameCodes:
+        """One frame's codes before binning, kept by the filter's query history (query_history.py)."""
+        return frame_codes(self.encoder, rgb, depth, K, T_world_camera)
+
+    def combine(self, codes: list[FrameCodes], placed: np.ndarray) -> tuple[torch.Tensor, torch.Tensor]:
+        """The query map of several frames' codes, each at its planar pose in the first one's egocentric
+        grid (QueryHistory.frames)."""
+        return binned_query(codes, placed, self.encoder.config.grid.cell_m, self.q)
 
     @torch.no_grad()
     def global_heatmap(self, query: tuple[torch.Tensor, torch.Tensor]) -> Heatmap:

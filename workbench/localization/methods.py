@@ -99,6 +99,7 @@ class CorrelationFilter:
         self.points = np.zeros((0, 2))  # this frame's depth scan (egocentric floor points)
         self.history = QueryHistory(cfg.history)
         self.query_frames = 1  # the frames in the last query map
+        self.current: Any = None  # this frame's codes (FrameCodes)
 
     def _depth(self, pf: ParticleFilter) -> np.ndarray | None:
         """depth_weight x the depth scan's mean log-likelihood at each particle; None without a depth term."""
@@ -108,16 +109,17 @@ class CorrelationFilter:
 
     def _observe(self, obs: Observation, d: np.ndarray | None) -> Any:
         """This frame's query map (with the frames kept before it; d: the increment since the last frame,
-        None on the first) and its depth scan."""
+        None on the first) and its depth scan. Each frame is encoded once; the kept ones' maps are moved."""
         if self.scan is not None:
             self.points = self.scan.points(obs)
-        frames, placed = self.history.frames(obs, d)
-        self.query_frames = len(frames)
-        return self.loc.encode_frames(frames, placed)
+        self.current = self.loc.codes(obs.rgb, obs.depth, obs.K, obs.T)
+        codes, placed = self.history.frames(self.current, d)
+        self.query_frames = len(codes)
+        return self.loc.combine(codes, placed)
 
-    def _single(self, obs: Observation, query: Any) -> Any:
+    def _single(self, query: Any) -> Any:
         """The query map of this frame alone (the query itself when the history held no other)."""
-        return query if self.query_frames == 1 else self.loc.encode(obs.rgb, obs.depth, obs.K, obs.T)
+        return query if self.query_frames == 1 else self.loc.combine([self.current], np.zeros((1, 3)))
 
     def start(self, obs: Observation, prior: np.ndarray | None) -> StepResult:
         query = self._observe(obs, None)
@@ -162,7 +164,7 @@ class CorrelationFilter:
             periodic = cfg.global_check_every > 0 and self.frames % cfg.global_check_every == 0
             check = search != "global" and (self.suspect > 0 or periodic)
             if collapsed or check:  # look everywhere: is some other place a much better match?
-                single = self._single(obs, query)  # compared on this frame alone (FilterConfig.global_gap)
+                single = self._single(query)  # compared on this frame alone (FilterConfig.global_gap)
                 Hs = H if single is query else self._heatmap(self.pf, single)[0]
                 G = Hs if search == "global" else self.loc.global_heatmap(single)
                 # a blank view matches badly everywhere (collapsed, not beaten)

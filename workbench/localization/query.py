@@ -5,14 +5,14 @@ odometry places them), then turned into R discrete headings with eq. 7 before F_
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
 
 import numpy as np
 import torch
 
-from recorders.sim.jackal import planar_matrix
 from workbench.rnrmap.config import GridConfig
 from workbench.rnrmap.model import RNRMapModel
-from workbench.rnrmap.registration import MapFrame, fuse, normalized, rotate_map
+from workbench.rnrmap.registration import MapFrame, fuse, normalized, register, rotate_map
 from workbench.localization.pose2d import egocentric
 
 QUERY_CELLS = 32  # 8 x 8 m at 0.25 m cells
@@ -25,20 +25,51 @@ def query_frame(cell_m: float, cells: int = QUERY_CELLS) -> MapFrame:
     return MapFrame(-half, -half, GridConfig(cells, cells, cell_m))
 
 
+@dataclass(frozen=True)
+class FrameCodes:
+    """F_enc's output for one frame in its own egocentric frame (the camera above the origin heading along
+    +x): per-pixel codes, weights and floor-frame points, before they are binned into a grid. Kept so that
+    a frame seen a moment ago is binned again where the odometry has moved it, without encoding it again."""
+
+    latents: torch.Tensor  # (1, D, h, w)
+    beta: torch.Tensor  # (1, h, w)
+    points: torch.Tensor  # (1, h, w, 3)
+    valid: torch.Tensor  # (1, h, w)
+
+
 @torch.no_grad()
-def query_map(model: RNRMapModel, rgb: torch.Tensor, depth: torch.Tensor, K: torch.Tensor,
-              T_world_camera: np.ndarray, cells: int = QUERY_CELLS, placed: np.ndarray | None = None
-              ) -> tuple[torch.Tensor, torch.Tensor]:
-    """M_q (D, cells, cells), N_q (cells, cells) of B standardised frames (rgb (B, 3, H, W), depth (B, H, W),
-    K (B, 3, 3)), fused. T_world_camera (4, 4) or (B, 4, 4) gives each one's height, roll and pitch (the
-    gravity alignment); placed (B, 3) each one's planar pose in the egocentric grid (None: one frame, at
-    its centre heading along +x)."""
-    T_all = np.asarray(T_world_camera, float).reshape(-1, 4, 4)
-    if placed is None:
-        placed = np.zeros((len(T_all), 3))
-    T = torch.from_numpy(np.stack([planar_matrix(*p) @ egocentric(t) for p, t in zip(placed, T_all)])).float()
-    S, N = fuse(*model.local_maps(rgb, depth, K, T, query_frame(model.config.grid.cell_m, cells)))
+def frame_codes(model: RNRMapModel, rgb: torch.Tensor, depth: torch.Tensor, K: torch.Tensor,
+                T_world_camera: np.ndarray) -> FrameCodes:
+    """One standardised frame (rgb (1, 3, H, W), depth (1, H, W), K (1, 3, 3)) through the encoder; only
+    T's height, roll and pitch are used (the gravity alignment)."""
+    T = torch.from_numpy(egocentric(np.asarray(T_world_camera, float)))[None].float()
+    return FrameCodes(*model.encoder(rgb, depth, K, T))
+
+
+@torch.no_grad()
+def binned_query(codes: list[FrameCodes], placed: np.ndarray, cell_m: float, cells: int = QUERY_CELLS
+                 ) -> tuple[torch.Tensor, torch.Tensor]:
+    """M_q (D, cells, cells), N_q (cells, cells): the frames' codes, each moved to its planar pose (x, y, yaw)
+    in the first one's egocentric grid (query_history.py), binned and fused. A kept frame's codes carry the
+    positional encoding of where it was encoded."""
+    points = []
+    for c, (x, y, yaw) in zip(codes, np.asarray(placed, float)):
+        p = c.points
+        if x or y or yaw:
+            cos, sin = math.cos(yaw), math.sin(yaw)
+            p = torch.stack([cos * p[..., 0] - sin * p[..., 1] + x, sin * p[..., 0] + cos * p[..., 1] + y,
+                             p[..., 2]], dim=-1)
+        points.append(p)
+    S, N = fuse(*register(torch.cat([c.latents for c in codes]), torch.cat([c.beta for c in codes]),
+                          torch.cat(points), torch.cat([c.valid for c in codes]), query_frame(cell_m, cells)))
     return normalized(S, N), N
+
+
+def query_map(model: RNRMapModel, rgb: torch.Tensor, depth: torch.Tensor, K: torch.Tensor,
+              T_world_camera: np.ndarray, cells: int = QUERY_CELLS) -> tuple[torch.Tensor, torch.Tensor]:
+    """M_q (D, cells, cells), N_q (cells, cells) of one standardised frame at the grid's centre heading along +x."""
+    return binned_query([frame_codes(model, rgb, depth, K, T_world_camera)], np.zeros((1, 3)),
+                        model.config.grid.cell_m, cells)
 
 
 def headings(R: int) -> torch.Tensor:

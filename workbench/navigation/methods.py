@@ -78,13 +78,12 @@ class LocalizedOptimization:
 
 
 def make_tracker(method: str, loc: CorrelationLocalizer, encoder: RNRMapModel, rnrmap: RNRMap,
-                 rng: np.random.Generator, depth_weight: float = 0.0):
-    """A fresh tracker for one episode; `depth_weight` > 0 adds the depth scan to rnrnav's filter (beside the paper).
-    rnrnav's filter reads single-frame query maps: with three (what `rnrnav localize` uses) a step cost 74.8 ms
-    against 35.6 in benchmarks/bench_navigate.py, over the 40 ms goal, and navigation was not measured with them."""
+                 rng: np.random.Generator, depth_weight: float = 0.0, query_frames: int = HistoryConfig.frames):
+    """A fresh tracker for one episode; `depth_weight` > 0 adds the depth scan to rnrnav's filter (beside the paper);
+    `query_frames` is its query map's frames, as `rnrnav localize` (1: the paper's single frame)."""
     if method == "rnrnav":
         return CorrelationFilter(loc, particle_count(free_area_m2(rnrmap)), rng,
-                                 FilterConfig(depth_weight=depth_weight, history=HistoryConfig(frames=1)))
+                                 FilterConfig(depth_weight=depth_weight, history=HistoryConfig(frames=query_frames)))
     if method == "rnrmap-optim":
         return LocalizedOptimization(loc, RenderOptimization(encoder, rnrmap, rng, scale=OPTIM_SCALE))
     if method == "odometry":
