@@ -53,5 +53,7 @@ def test_a_frame_placed_one_metre_ahead_registers_four_cells_further_along_x(sam
     M1, N1 = binned_query([codes], np.array([[1.0, 0.0, 0.0]]), 0.25)  # 0.25 m cells
     assert torch.allclose(N1[4:], N0[:-4], atol=1e-12) and float(N1[:4].sum()) == 0.0
     assert torch.allclose(M1[:, 4:], M0[:, :-4], atol=1e-6)  # the same codes, moved
+    _, N_turned = binned_query([codes], np.array([[0.0, 0.0, math.pi / 2]]), 0.25)  # turned left about the camera
+    assert float((N_turned - torch.rot90(N0, 1, dims=(0, 1))).abs().sum()) < 1e-3 * float(N0.sum())
     _, N2 = binned_query([codes, codes], np.array([[0.0, 0.0, 0.0], [1.0, 0.0, 0.0]]), 0.25)
     assert torch.allclose(N2, N0 + N1, atol=1e-12)  # two frames: their weights add up

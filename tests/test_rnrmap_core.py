@@ -73,19 +73,6 @@ def test_rotate_map_quarter_turn_moves_x_to_y_and_keeps_weights():
     assert torch.allclose(N_0, N, atol=1e-6) and torch.allclose(M_0, M, atol=1e-5)
 
 
-def test_rotate_map_with_a_shift_places_a_frame_where_the_odometry_puts_it():
-    """A kept frame's query map, turned by its heading and moved by its position in the current frame."""
-    U = V = 11
-    M = torch.zeros(1, 2, U, V)
-    N = torch.zeros(1, U, V)
-    M[0, :, 8, 5] = torch.tensor([1.0, -1.0])  # 3 cells along +x (u) from the centre cell (5, 5)
-    N[0, 8, 5] = 2.0
-    M_r, N_r = rotate_map(M, N, math.pi / 2, torch.tensor([[2.0, -1.0]]))  # +x goes to +y, then 2 in u, -1 in v
-    assert torch.argmax(N_r[0]).item() == (5 + 2) * V + (5 + 3 - 1)
-    assert torch.isclose(N_r.sum(), torch.tensor(2.0), atol=1e-4)
-    assert torch.allclose(M_r[0, :, 7, 7], torch.tensor([1.0, -1.0]), atol=1e-4)
-
-
 def test_rotate_map_keeps_the_importance_of_codes():
     """Eq. 7: a cell rotated half-way between two cells keeps the weighted mean of their codes."""
     M = torch.zeros(1, 1, 5, 5)

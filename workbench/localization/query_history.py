@@ -2,7 +2,8 @@
 odometry since. One Kinect frame sees a 57-degree wedge a few metres deep, which many places of a building
 match; the same view with what the robot saw a moment ago (around a turn, a step back) matches fewer.
 Measured with the shipped localizer, which was trained on single frames (docs/results/localization.md,
-"Query maps of three frames"). The filter uses it; the goal image, one frame, does not."""
+"Query maps of three frames"). What is kept is each frame's codes (query.FrameCodes), encoded once when the
+frame was seen. The filters of `localize` and `navigate` use it; the goal image, one frame, does not."""
 
 from __future__ import annotations
 

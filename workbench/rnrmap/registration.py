@@ -71,26 +71,20 @@ def normalized(S: torch.Tensor, N: torch.Tensor) -> torch.Tensor:
     return S / torch.where(keep, N, torch.ones_like(N)).unsqueeze(-3) * keep.unsqueeze(-3)
 
 
-def rotate_map(M: torch.Tensor, N: torch.Tensor, angle_rad: float | torch.Tensor,
-               shift_cells: torch.Tensor | None = None) -> tuple[torch.Tensor, torch.Tensor]:
+def rotate_map(M: torch.Tensor, N: torch.Tensor, angle_rad: float | torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
     """Eq. 7: rotate (M * N) and N about the map centre by bilinear interpolation, then divide, so each
     cell's codes keep their importance. M (B, D, U, V), N (B, U, V) -> rotated M, N (same shapes).
-    The angle turns the map counter-clockwise in the (x = u, y = v) plane; shift_cells (B, 2), if given, then
-    moves it by (du, dv) cells (a frame placed where the odometry puts it, query_history.py). Only square
-    grids rotate rigidly (grid_sample's normalised coordinates would stretch a U != V grid), so others are
-    refused."""
+    The angle turns the map counter-clockwise in the (x = u, y = v) plane. Only square grids rotate
+    rigidly (grid_sample's normalised coordinates would stretch a U != V grid), so others are refused."""
     if M.shape[-2] != M.shape[-1]:
         raise ValueError(f"rotate_map needs a square grid, got {M.shape[-2]} x {M.shape[-1]} cells")
     B = M.shape[0]
     a = torch.as_tensor(angle_rad, dtype=M.dtype, device=M.device).reshape(-1).expand(B)
     c, s = torch.cos(a), torch.sin(a)
-    # grid_sample's grid holds (x along V, y along U) in [-1, 1]: output cell p samples input R^-1 (p - t).
+    # grid_sample's grid holds (x along V, y along U) in [-1, 1]: output cell p samples input R^-1 p.
     theta = torch.zeros(B, 2, 3, dtype=M.dtype, device=M.device)
     theta[:, 0, 0], theta[:, 0, 1] = c, -s
     theta[:, 1, 0], theta[:, 1, 1] = s, c
-    if shift_cells is not None:
-        t = shift_cells.to(M.dtype).flip(-1) * (2.0 / M.shape[-1])  # (dv, du) in normalised units
-        theta[:, :, 2] = -(theta[:, :, :2] @ t[..., None])[..., 0]
     grid = F.affine_grid(theta, list(M.shape), align_corners=False)
     both = torch.cat([M * N[:, None], N[:, None]], dim=1)
     out = F.grid_sample(both, grid, mode="bilinear", padding_mode="zeros", align_corners=False)
