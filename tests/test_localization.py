@@ -53,6 +53,37 @@ def test_f_e_run_a_few_headings_at_a_time_gives_the_whole_stack_s_logits():
     assert torch.isfinite(grad)
 
 
+def test_averaged_over_quarter_turns_a_map_drawn_a_quarter_turn_round_scores_as_the_same_map():
+    """A robot's map has no canonical orientation (its frame starts wherever the survey did): with the networks
+    averaged over quarter turns, the heatmap of a map turned by 90 degrees is the heatmap turned, and its
+    heading bins moved by a quarter of R; and a tracking window gives the global search's scores."""
+    from workbench.localization.localizer import CorrelationLocalizer
+    from workbench.localization.network import LocalizerConfig, LocalizerNet
+    from workbench.rnrmap.mapfile import RNRMap
+
+    torch.manual_seed(2)
+    net = LocalizerNet(LocalizerConfig(latent_dim=4, feature_dim=4, widths=(4, 4, 4)))
+    M, N = torch.randn(4, 40, 40), (torch.rand(40, 40) > 0.3).float()
+    frame = MapFrame(-5.0, -5.0, GridConfig(40, 40, 0.25))  # the map's centre at the world's origin
+    maps = [RNRMap(m, n, frame, np.zeros((4, 4), np.uint8), (0.0, 0.0), 0.25, {}) for m, n in
+            ((M, N), (torch.rot90(M, 1, dims=(-2, -1)), torch.rot90(N, 1, dims=(-2, -1))))]
+    query = (torch.randn(4, 32, 32), (torch.rand(32, 32) > 0.5).float())
+    with torch.no_grad():
+        for turns in (4, 1):
+            H, H_turned = (CorrelationLocalizer(None, net, m, turns=turns).global_heatmap(query).logits for m in maps)
+            # H holds grid points (Heatmap.pose_of): point (u, v) turns to (U - v, u), one row past the array's turn
+            # (the map's edge rows aside, where F_E's padding falls one row apart)
+            turned = torch.rot90(H, 1, dims=(-2, -1)).roll(9, dims=0)
+            same = torch.allclose(H_turned[:, 3:-2, 2:-2], turned[:, 2:-3, 2:-2], atol=1e-4)
+            assert same == (turns == 4)
+        loc = CorrelationLocalizer(None, net, maps[0], turns=4)  # a tracking window scores as the global search
+        lo, hi = np.array([-1.0, -0.5]), np.array([1.0, 0.75])
+        W, G = loc.window_heatmap(query, lo, hi, 1.0, 0.3), loc.global_heatmap(query)
+        bins = (W.r0 + np.arange(W.logits.shape[0])) % 36
+        assert torch.allclose(W.logits, G.logits[bins][:, W.u0:W.u0 + W.logits.shape[1], W.v0:W.v0 + W.logits.shape[2]],
+                              atol=1e-4)
+
+
 def test_a_frame_registered_egocentrically_and_rotated_matches_its_own_world_map(sample_session):
     """The chain query map -> eq. 7 rotation -> correlation lands on the camera's cell and heading bin,
     with the raw codes as features (no learned network in the way)."""

@@ -18,13 +18,15 @@ from workbench.rnrmap.mapfile import RNRMap
 from workbench.rnrmap.model import RNRMapModel
 from workbench.rnrmap.registration import observed
 
+TURNS = 4  # the networks averaged over quarter turns of their inputs (network.turn_averaged; 1: as trained)
 F_E_MARGIN = 2  # F_E's two 3 x 3 layers see two cells beyond a window: computed, then cut off
 UNSEEN_DILATION_CELLS = 4  # a camera stands within 1 m of something the map has seen (its floor, at least)
 UNSEEN_PENALTY = 20.0  # logits of placements farther than that from any mapped cell are lowered by this
 
 
 class CorrelationLocalizer:
-    def __init__(self, encoder: RNRMapModel, net: LocalizerNet, rnrmap: RNRMap, angles: int | None = None) -> None:
+    def __init__(self, encoder: RNRMapModel, net: LocalizerNet, rnrmap: RNRMap, angles: int | None = None,
+                 turns: int = TURNS) -> None:
         self.encoder = encoder
         self.net = net
         self.map = rnrmap
@@ -32,8 +34,11 @@ class CorrelationLocalizer:
         self.R = angles or net.config.angles
         self.angles = headings(self.R)
         self.q = net.config.query_cells
+        if turns not in (1, 4):
+            raise ValueError(f"the networks are averaged over 1 or 4 quarter turns, not {turns}")
+        self.turns = turns
         with torch.no_grad():
-            self.key = net.key_features(rnrmap.M, rnrmap.N)
+            self.key = net.key_features(rnrmap.M, rnrmap.N, turns)
             self.spectrum = KeySpectrum(self.key, self.q)
             seen = observed(rnrmap.N).float()[None, None]
             k = 2 * UNSEEN_DILATION_CELLS + 1
@@ -58,8 +63,8 @@ class CorrelationLocalizer:
     @torch.no_grad()
     def global_heatmap(self, query: tuple[torch.Tensor, torch.Tensor]) -> Heatmap:
         """All R headings over the whole map, correlated through the cached key spectrum."""
-        qf = self.net.query_features(*rotated_queries(*query, self.angles))
-        logits = self.net.logits(self.spectrum.correlate(qf)) + self.penalty
+        logits = self.net.logits(self.spectrum.correlate(self._query_features(query, np.arange(self.R))), self.turns)
+        logits = logits + self.penalty
         return Heatmap(logits, 0, 0, 0, self.R, self.frame)
 
     @torch.no_grad()
@@ -80,11 +85,25 @@ class CorrelationLocalizer:
         if n_bins == self.R:
             r0 = 0
         bins = (r0 + np.arange(n_bins)) % self.R
-        qf = self.net.query_features(*rotated_queries(*query, self.angles[torch.from_numpy(bins)]))
+        qf = self._query_features(query, bins)
         m = F_E_MARGIN
         scores = correlate_window(self.key, qf, u0 - m, v0 - m, u1 - u0 + 2 * m, v1 - v0 + 2 * m)
-        logits = self.net.logits(scores)[:, m:-m, m:-m] + self.penalty[u0:u1, v0:v1]
+        logits = self.net.logits(scores, self.turns)[:, m:-m, m:-m] + self.penalty[u0:u1, v0:v1]
         return Heatmap(logits, u0, v0, r0 % self.R, self.R, self.frame)
+
+    def _query_features(self, query: tuple[torch.Tensor, torch.Tensor], bins: np.ndarray) -> torch.Tensor:
+        """F_q of the query turned to the heading bins (A,) -> (A, C, q, q). Averaged over quarter turns: heading
+        r + k R / 4 is heading r's query turned k quarter turns, so each bin's features are the mean of those
+        headings' features turned back (the global search has every heading already; a window computes them)."""
+        if self.turns == 1 or self.R % 4:
+            return self.net.query_features(*rotated_queries(*query, self.angles[torch.from_numpy(bins)]), self.turns)
+        quarter = self.R // 4
+        if len(bins) == self.R:  # all of them (in order): the turned headings are among them
+            qf = self.net.query_features(*rotated_queries(*query, self.angles))
+            return sum(torch.rot90(qf.roll(-k * quarter, dims=0), -k, dims=(-2, -1)) for k in range(4)) / 4
+        every = np.concatenate([(bins + k * quarter) % self.R for k in range(4)])
+        qf = self.net.query_features(*rotated_queries(*query, self.angles[torch.from_numpy(every)]))
+        return sum(torch.rot90(q, -k, dims=(-2, -1)) for k, q in enumerate(qf.chunk(4))) / 4
 
     def window_cells(self, lo_xy: np.ndarray, hi_xy: np.ndarray) -> int:
         s = self.frame.grid.cell_m

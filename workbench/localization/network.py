@@ -69,6 +69,17 @@ def map_input(M: torch.Tensor, N: torch.Tensor) -> torch.Tensor:
 F_E_CELLS = 65536  # F_E runs on about this many heatmap cells at a time
 
 
+def turn_averaged(f: Any, x: torch.Tensor, turns: int) -> torch.Tensor:
+    """f (a grid-to-grid network) averaged over `turns` quarter turns of its input (1 or 4), each output turned
+    back: with 4, f's output turns with its input, so a map drawn in a frame turned by 90 degrees scores as the
+    same map (the trained CNNs are not: docs/localization.md, "Quarter turns")."""
+    if turns == 1:
+        return f(x)
+    turned = [torch.rot90(x, k, dims=(-2, -1)) for k in range(turns)]
+    outs = f(torch.cat(turned)).chunk(turns) if x.shape[-1] == x.shape[-2] else [f(t) for t in turned]
+    return sum(torch.rot90(y, -k, dims=(-2, -1)) for k, y in enumerate(outs)) / turns
+
+
 class LocalizerNet(nn.Module):
     def __init__(self, config: LocalizerConfig) -> None:
         super().__init__()
@@ -80,18 +91,21 @@ class LocalizerNet(nn.Module):
         self.f_e = nn.Sequential(nn.Conv2d(1, 8, 3, padding=1), nn.ReLU(inplace=True), nn.Conv2d(8, 1, 3, padding=1))
         self.scale = nn.Parameter(torch.tensor(1.0 / (config.feature_dim * config.query_cells)))
 
-    def key_features(self, M: torch.Tensor, N: torch.Tensor) -> torch.Tensor:
-        """F_k: key map (D, U, V), (U, V) -> (C, U, V)."""
-        return self.f_k(map_input(M[None], N[None]))[0]
+    def key_features(self, M: torch.Tensor, N: torch.Tensor, turns: int = 1) -> torch.Tensor:
+        """F_k: key map (D, U, V), (U, V) -> (C, U, V) (turns: turn_averaged)."""
+        return turn_averaged(self.f_k, map_input(M[None], N[None]), turns)[0]
 
-    def query_features(self, M_r: torch.Tensor, N_r: torch.Tensor) -> torch.Tensor:
+    def query_features(self, M_r: torch.Tensor, N_r: torch.Tensor, turns: int = 1) -> torch.Tensor:
         """F_q on rotated queries (A, D, q, q), (A, q, q) -> (A, C, q, q), zero where the query saw nothing."""
-        return self.f_q(map_input(M_r, N_r)) * observed(N_r).to(M_r.dtype)[:, None]
+        return turn_averaged(self.f_q, map_input(M_r, N_r), turns) * observed(N_r).to(M_r.dtype)[:, None]
 
-    def logits(self, scores: torch.Tensor) -> torch.Tensor:
+    def logits(self, scores: torch.Tensor, turns: int = 1) -> torch.Tensor:
         """F_E: correlation scores (A, u, v) -> heatmap logits (A, u, v), a few headings at a time: the same
         numbers, 3x faster on a whole 128-cell map (its 8-channel activations then stay in cache)."""
-        k = max(1, F_E_CELLS // (scores.shape[-2] * scores.shape[-1]))
+        def f_e(s: torch.Tensor) -> torch.Tensor:
+            return turn_averaged(lambda x: self.f_e(x[:, None] * self.scale)[:, 0], s, turns)
+
+        k = max(1, F_E_CELLS // (turns * scores.shape[-2] * scores.shape[-1]))
         if k >= scores.shape[0]:  # a tracking window: one pass, no copy
-            return self.f_e(scores[:, None] * self.scale)[:, 0]
-        return torch.cat([self.f_e(s[:, None] * self.scale)[:, 0] for s in scores.split(k)])
+            return f_e(scores)
+        return torch.cat([f_e(s) for s in scores.split(k)])
