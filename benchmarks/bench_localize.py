@@ -7,7 +7,8 @@ at run time. Timed, all in this process on the same frames:
 - the tracking step of rnrmap++-pf (encode the frame, bin it with the two kept before it, rotations, F_q,
   correlation in a window around the cloud, filter update); goal at most 34 ms median (the paper's GPU
   figure); beside it the same step on a single-frame query map (`--query-frames 1`, the paper's), and the
-  query map alone: one frame, three, and three each encoded again (what each step did before 2026-12-21);
+  query map alone: one frame, three, and three each encoded again (what each step did before 2026-12-21); the
+  step and the global search with the networks as trained (not averaged over quarter turns);
 - the same step with the correlation done directly (a grouped conv2d of every heading over the whole map):
   goal ours at least 5x faster;
 - a locnerf step (the paper: 69x slower than RNR-Nav);
@@ -90,6 +91,19 @@ def timed_global(loc: CorrelationLocalizer, query) -> float:
     return 1000 * (time.perf_counter() - t0)
 
 
+def timed_turns(encoder, net, rnrmap: RNRMap, replay, reps: int = 11) -> dict[str, float]:
+    """ms of the global search on this map, interleaved: the networks averaged over quarter turns, and as trained."""
+    locs = {"quarter_turns": CorrelationLocalizer(encoder, net, rnrmap),
+            "as_trained": CorrelationLocalizer(encoder, net, rnrmap, turns=1)}
+    o = replay.observations[1]
+    query = locs["as_trained"].encode(o.rgb, o.depth, o.K, o.T)
+    times: dict[str, list[float]] = {k: [] for k in locs}
+    for _ in range(reps):
+        for name, loc in locs.items():
+            times[name].append(timed_global(loc, query))
+    return {k: round(float(np.median(v)), 2) for k, v in times.items()}
+
+
 def timed_query_maps(loc: CorrelationLocalizer, replay, reps: int = 11) -> dict[str, float]:
     """ms of a step's query map, interleaved: one frame; three as the filter builds them (this frame
     encoded, the two kept before it binned again where the odometry puts them); three each encoded again
@@ -131,16 +145,20 @@ def main(argv: list[str] | None = None) -> int:
     ours = time_steps(CorrelationFilter(CorrelationLocalizer(encoder, net, rnrmap), n_p, rng), replay, args.frames)
     single = time_steps(CorrelationFilter(CorrelationLocalizer(encoder, net, rnrmap), n_p, rng,
                                           FilterConfig(history=HistoryConfig(frames=1))), replay, args.frames)
+    as_trained = time_steps(CorrelationFilter(CorrelationLocalizer(encoder, net, rnrmap, turns=1), n_p, rng),
+                            replay, args.frames)
     direct = time_steps(CorrelationFilter(DirectLocalizer(encoder, net, rnrmap), n_p, rng), replay, args.frames)
     locnerf = time_steps(LocNeRF(encoder, rnrmap, n_p, rng), replay, min(args.frames, 12))
     med = float(np.median(ours))
     results.update({"step_ms_median": round(med, 2), "step_ms_p95": round(float(np.percentile(ours, 95)), 2),
                     "single_frame_step_ms_median": round(float(np.median(single)), 2),
+                    "as_trained_step_ms_median": round(float(np.median(as_trained)), 2),
                     "direct_step_ms_median": round(float(np.median(direct)), 2),
                     "locnerf_step_ms_median": round(float(np.median(locnerf)), 2),
                     "speedup_vs_direct": round(float(np.median(direct)) / med, 2),
                     "speedup_vs_locnerf": round(float(np.median(locnerf)) / med, 2)})
     results["query_map_ms_median"] = timed_query_maps(CorrelationLocalizer(encoder, net, rnrmap), replay)
+    results["global_ms_median"] = timed_turns(encoder, net, rnrmap, replay)
     sizes = {}
     fe_cells = network.F_E_CELLS
     for cells in (64, 128, 256):
@@ -175,6 +193,9 @@ def main(argv: list[str] | None = None) -> int:
     print(f"rnrmap++-pf tracking step: {med:.1f} ms median, {results['step_ms_p95']:.1f} ms p95 "
           f"(goal <= {GOAL_MS:.0f} ms: {'PASS' if med <= GOAL_MS else 'BELOW'}); on single-frame query maps "
           f"{results['single_frame_step_ms_median']:.1f} ms")
+    g = results["global_ms_median"]
+    print(f"networks averaged over quarter turns: tracking step {med:.1f} ms against {results['as_trained_step_ms_median']:.1f} "
+          f"ms as trained; global search {g['quarter_turns']:.1f} against {g['as_trained']:.1f} ms")
     q = results["query_map_ms_median"]
     print(f"query map: one frame {q['one_frame']:.1f} ms, three frames {q['three_frames']:.1f} ms (two of them kept "
           f"from earlier steps), three each encoded again {q['three_frames_each_encoded']:.1f} ms")

@@ -64,8 +64,10 @@ class FilterConfig:
     # The recovery compares single frames even when the filter's query holds several (query_history.py):
     # their scores run higher everywhere, look-alikes included, and frames kept from before a kidnapping
     # are placed wrong by the odometry (held-out apartments kidnapped at 30 s: 59.2 % RR with a gap of 9 on
-    # three-frame queries, against 65.9 % on single frames).
-    global_gap: float = 6.0
+    # three-frame queries, against 65.9 % on single frames). 4.5 since the networks are averaged over quarter
+    # turns (network.turn_averaged), whose logits spread less: held-out apartments 80.4 % RR at 4.5 against 79.8 %
+    # at 6, kidnapped at 30 s 66.8 against 64.7 % (as trained, at 6: 80.1 and 66.6 %).
+    global_gap: float = 4.5
     global_confirm: int = 3
     # The confirming frames' global bests must be one place, carried by the odometry from frame to frame,
     # within this distance (and `confirm_yaw`): a kidnapped robot's true place is found again and again,
