@@ -7,7 +7,7 @@ shipped rnrmap++ and rnrmap encoders. Timed in this process, on the same episode
 and the same number of actions:
 - the localization of one step of `rnrnav` (encode the frame, correlation in the window around the cloud,
   filter update): goal at most 40 ms median on 2 cores (the paper: 39.4 ms on the real Jackal's laptop);
-- the same on the three-frame query maps of `rnrnav localize` (navigation keeps the paper's single frame);
+- the same with the localizer's networks as trained (not averaged over quarter turns);
 - the same for `rnrmap-optim` (the paper: 248 ms), reported as a ratio to rnrnav;
 - the rest of a step: rendering the simulated Kinect and planning (A* when it replans, the action otherwise);
 - placing a goal image once per episode, on the five landmark views: the heatmap's best place (the protocol),
@@ -38,8 +38,7 @@ from recorders.sim.worlds import make_world  # noqa: E402
 from workbench.localization.checkpoint import load_localizer, shipped_localizer  # noqa: E402
 from workbench.localization.localizer import CorrelationLocalizer  # noqa: E402
 from workbench.localization.methods import CorrelationFilter, free_area_m2  # noqa: E402
-from workbench.localization.particle_filter import FilterConfig, particle_count  # noqa: E402
-from workbench.localization.query_history import HistoryConfig  # noqa: E402
+from workbench.localization.particle_filter import particle_count  # noqa: E402
 from workbench.localization.pose2d import planar_pose  # noqa: E402
 from workbench.mapping import BuildMapConfig, build_map  # noqa: E402
 from workbench.navigation.goal_retrieval import KeyframeIndex, map_keyframes  # noqa: E402
@@ -79,16 +78,15 @@ def run(method: str, variant: str, survey: Path, tmp: Path, steps: int) -> dict[
     rnrmap = RNRMap.load(path)
     encoder, _ = load_checkpoint(shipped(variant))
     net, _ = load_localizer(shipped_localizer(variant))
-    loc = CorrelationLocalizer(encoder, net, rnrmap)
+    loc = CorrelationLocalizer(encoder, net, rnrmap, turns=1 if method == "rnrnav-as-trained" else 4)
     grid = planning_grid(rnrmap)
     points = viewpoints(world)
     kinect = KinectConfig(width=NAV_RESOLUTION[0], height=NAV_RESOLUTION[1])
     goal_robot = SimRobot(world, points[2][1], 1, kinect)
     goal = planar_pose(goal_robot.jackal.T_world_camera())  # the true goal: the bench times steps, not success
     robot = TimedRobot(SimRobot(world, points[1][1], 0, kinect))
-    if method == "rnrnav-three-frames":  # rnrnav's filter on the query maps of `rnrnav localize`
-        tracker = CorrelationFilter(loc, particle_count(free_area_m2(rnrmap)), np.random.default_rng(0),
-                                    FilterConfig(history=HistoryConfig(frames=3)))
+    if method == "rnrnav-as-trained":  # rnrnav's filter with the networks as trained (not averaged over quarter turns)
+        tracker = CorrelationFilter(loc, particle_count(free_area_m2(rnrmap)), np.random.default_rng(0))
     else:
         tracker = make_tracker(method, loc, encoder, rnrmap, np.random.default_rng(0))
     t0 = time.perf_counter()
@@ -147,14 +145,14 @@ def main() -> None:
             record_simulation(SimConfig("lab", "survey", 40.0, 0, *NAV_RESOLUTION), survey)
         results = {"threads": torch.get_num_threads(),
                    "rnrnav": run("rnrnav", "rnrmap++", survey, tmp, args.steps),
-                   "rnrnav-three-frames": run("rnrnav-three-frames", "rnrmap++", survey, tmp, args.steps),
+                   "rnrnav-as-trained": run("rnrnav-as-trained", "rnrmap++", survey, tmp, args.steps),
                    "rnrmap-optim": run("rnrmap-optim", "rnrmap", survey, tmp, args.steps),
                    "goal": goal_lookups(survey, tmp)}
     r, o = results["rnrnav"], results["rnrmap-optim"]
     results["optim_over_rnrnav"] = o["loc_ms_median"] / r["loc_ms_median"]
     results["goal_ms"] = GOAL_MS
     print(f"threads {results['threads']}")
-    for name in ("rnrnav", "rnrnav-three-frames", "rnrmap-optim"):
+    for name in ("rnrnav", "rnrnav-as-trained", "rnrmap-optim"):
         x = results[name]
         print(f"{name:19s} localization {x['loc_ms_median']:7.1f} ms median ({x['loc_ms_p95']:.1f} p95), "
               f"render {x['observe_ms_median']:.1f} ms, planning and the rest {x['other_ms_per_step']:.1f} ms per step "
