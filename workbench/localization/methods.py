@@ -109,7 +109,7 @@ class CorrelationFilter:
 
     def _observe(self, obs: Observation, d: np.ndarray | None) -> Any:
         """This frame's query map (with the frames kept before it; d: the increment since the last frame,
-        None on the first) and its depth scan. Each frame is encoded once; the kept ones' maps are moved."""
+        None on the first) and its depth scan. Each frame is encoded once; the kept ones' codes are binned again."""
         if self.scan is not None:
             self.points = self.scan.points(obs)
         self.current = self.loc.codes(obs.rgb, obs.depth, obs.K, obs.T)
