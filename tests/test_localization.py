@@ -301,6 +301,47 @@ def test_a_given_start_is_kept_while_a_look_alike_outscores_it_for_a_few_frames(
     assert max(errors) < 0.3
 
 
+class SingleFrameLookAlike(FakeLocalizer):
+    """A look-alike that only single frames see: the query map of several frames tells it from the truth."""
+
+    def combine(self, codes, placed):
+        return {"frames": len(codes)}  # a new object each time, as a real query map is
+
+    def global_heatmap(self, query):
+        decoy, self.decoy = self.decoy, (self.decoy if query is None or query["frames"] == 1 else None)
+        H = super().global_heatmap(query)
+        self.decoy = decoy
+        return H
+
+
+def _following_look_alike_errors(full_query_gap: float | None) -> list[float]:
+    from workbench.localization.methods import CorrelationFilter, Observation
+
+    frame = MapFrame(-8.0, -8.0, GridConfig(64, 64, 0.25))
+    loc = SingleFrameLookAlike(frame)
+    pf = CorrelationFilter(loc, 300, np.random.default_rng(0), FilterConfig(global_check_every=1,
+                                                                              full_query_gap=full_query_gap))
+    obs = Observation(None, None, None, np.eye(4))
+    pose, decoy = np.array([-3.0, -2.0, 0.3]), np.array([4.0, 3.0, -2.0])
+    loc.where = tuple(pose)
+    pf.start(obs, pose)
+    step = np.array([0.1, 0.0, 0.02])
+    errors = []
+    for k in range(20):
+        pose, decoy = compose(pose, step), compose(decoy, step)
+        loc.where, loc.decoy = tuple(pose), (tuple(decoy) if k >= 5 else None)
+        errors.append(np.hypot(*(pf.step(obs, step).estimate[:2] - pose[:2])))
+    return errors
+
+
+def test_a_look_alike_that_follows_the_odometry_on_single_frames_is_not_injected_while_the_full_query_disagrees():
+    """The corridor turned about moves with the odometry as the truth does, so the confirmations agree;
+    the query map of three frames does not see it, and the cloud's score never collapsed
+    (FilterConfig.full_query_gap)."""
+    assert max(_following_look_alike_errors(7.0)) < 0.3
+    assert max(_following_look_alike_errors(None)) > 2.0  # without the test: injected there
+
+
 def test_heatmap_reads_probabilities_at_particles_inside_and_outside_a_window():
     frame = MapFrame(0.0, 0.0, GridConfig(32, 32, 0.25))
     logits = torch.zeros(3, 4, 5)

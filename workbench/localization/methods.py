@@ -91,6 +91,7 @@ class CorrelationFilter:
         self.pf = ParticleFilter(n_particles, rng, cfg)
         self.frames = 0
         self.suspect = 0  # "inject": consecutive frames on which the global best beat the cloud's window
+        self.since_collapse = 0  # frames since the cloud's score last collapsed
         self.candidate: np.ndarray | None = None  # the last suspect frame's global best, moved by the odometry since
         self.rival: ParticleFilter | None = None
         self.evidence = 0.0  # the rival's summed log-likelihood advantage over the cloud
@@ -152,6 +153,7 @@ class CorrelationFilter:
         query = self._observe(obs, d)
         H, search = self._heatmap(self.pf, query)
         collapsed = self.pf.track_score(H.raw_score())
+        self.since_collapse = 0 if collapsed else self.since_collapse + 1
         self.pf.injected = 0
         self.frames += 1
         if self.rival is not None:
@@ -177,7 +179,7 @@ class CorrelationFilter:
                         self.evidence, self.rival_age = 0.0, 0
                 else:  # one look-alike view beats the cloud once: ask for it on consecutive frames
                     self.suspect = self._confirmations(G) if beaten else 0
-                    if self.suspect >= cfg.global_confirm:
+                    if self.suspect >= cfg.global_confirm and self._full_query_agrees(query, H, search):
                         self.pf.inject(G)
                         H, search, self.suspect = G, "global", 0
                         self.history.reset()  # the frames kept may be from before a kidnapping
@@ -194,6 +196,15 @@ class CorrelationFilter:
             if not near:
                 return 1  # another place: its count starts again
         return self.suspect + 1
+
+    def _full_query_agrees(self, query: Any, H: Heatmap, search: str) -> bool:
+        """Whether the full query map's global best also beats the cloud's window (FilterConfig.full_query_gap);
+        True after a recent collapse, on single-frame queries, and when the cloud was searched globally. Failing
+        it, the confirmations stand and the next frame asks again."""
+        gap = self.cfg.full_query_gap
+        if gap is None or self.query_frames == 1 or search == "global" or self.since_collapse < self.cfg.global_confirm:
+            return True
+        return self.loc.global_heatmap(query).raw_score() > H.raw_score() + gap
 
     def _test_rival(self, query: Any, H: Heatmap, d: np.ndarray) -> tuple[Heatmap, str] | None:
         """Move and weigh the rival beside the cloud; its heatmap and search when it has won."""
