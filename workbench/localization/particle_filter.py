@@ -85,8 +85,9 @@ class FilterConfig:
     # bar is higher than `global_gap`). A collapse (a kidnapping, mostly) skips this test: the kept frames
     # may be from before it. Logged checks on held-out apartments and hallways: the injections that moved
     # a cloud within 0.5 m of the truth away had a full-query gap of 4.1-6.4, those that found the truth
-    # without a collapse 8.0-9.8. Chosen at 7 (6 and 8 measured beside it, docs/results/localization.md);
-    # None turns the test off.
+    # without a collapse 7.0-9.8 (one at 0.6, two frames after a kidnapping). At 7 there (two seeds, global start): RR 80.4 % against 80.3 % without the
+    # test, kidnapped at 30 s 67.5 against 66.7 %, hallways 55.1 against 55.0 %; 6 gave 80.8 / 67.2 / 55.0
+    # (docs/results/localization.md). None turns the test off.
     full_query_gap: float | None = 7.0
     confirm_yaw: float = math.radians(30)
     inject_share: float = 0.5
