@@ -77,19 +77,19 @@ class FilterConfig:
     # (docs/results/localization.md, "The confirmations must agree"). 4 or 5 confirming frames instead
     # of 3 did worse on both.
     confirm_radius_m: float = 1.0
-    # Three confirming single frames are not enough while the cloud's own score holds: a look-alike that
-    # follows the odometry (the corridor turned about, a room turned by 90 degrees) beats a well-tracking
-    # cloud on single frames again and again. Without a collapse in the last `global_confirm` frames, the
-    # filter's full query map (this frame and the kept ones) must agree: its global best must beat the
-    # cloud's window by `full_query_gap` logits too (scores on several frames run higher everywhere, so the
-    # bar is higher than `global_gap`). A collapse (a kidnapping, mostly) skips this test: the kept frames
-    # may be from before it. Logged checks on held-out apartments and hallways: the injections that moved
-    # a cloud within 0.5 m of the truth away had a full-query gap of 4.1-6.4, those that found the truth
-    # without a collapse 7.0-9.8 (one at 0.6, two frames after a kidnapping). At 7 there (two seeds, global start): RR 80.4 % against 80.3 % without the
-    # test, kidnapped at 30 s 67.5 against 66.7 %, hallways 55.1 against 55.0 %; 6 gave 80.8 / 67.2 / 55.0
-    # (docs/results/localization.md). None turns the test off.
-    full_query_gap: float | None = 7.0
     confirm_yaw: float = math.radians(30)
+    # Three confirming single frames are not enough while the cloud's own score holds: a look-alike that follows
+    # the odometry (a room turned by 90 degrees) beats a well-tracking cloud on single frames again and again.
+    # Without a collapse in the last `global_confirm` frames, the filter's full query map (this frame and the
+    # kept ones) must agree: its global best must beat the cloud's window by `full_query_gap` logits too (scores
+    # on several frames run higher everywhere, so the bar is higher than `global_gap`). A collapse (a
+    # kidnapping, mostly) skips this test: the kept frames may be from before it. Logged checks on held-out
+    # apartments and hallways: the injections that moved a cloud within 0.5 m of the truth away had a full-query
+    # gap of 4.1-6.4, those that found the truth without a collapse 7.0-9.8 (one at 0.6, two frames after a
+    # kidnapping). At 7 there (two seeds, global start): RR 80.4 % against 80.3 % without the test, kidnapped at
+    # 30 s 67.5 against 66.7 %, hallways 55.1 against 55.0 %; 6 gave 80.8 / 67.2 / 55.0, 8 gave 80.3 / 67.3 /
+    # 55.1 (docs/results/localization.md). None turns the test off.
+    full_query_gap: float | None = 7.0
     inject_share: float = 0.5
     switch_evidence: float = 20.0
     rival_frames: int = 20
