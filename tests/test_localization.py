@@ -335,7 +335,7 @@ def _following_look_alike_errors(full_query_gap: float | None) -> list[float]:
 
 
 def test_a_look_alike_that_follows_the_odometry_on_single_frames_is_not_injected_while_the_full_query_disagrees():
-    """The corridor turned about moves with the odometry as the truth does, so the confirmations agree;
+    """A room turned by 90 degrees moves with the odometry as the truth does, so the confirmations agree;
     the query map of three frames does not see it, and the cloud's score never collapsed
     (FilterConfig.full_query_gap)."""
     assert max(_following_look_alike_errors(7.0)) < 0.3
