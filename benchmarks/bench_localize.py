@@ -6,7 +6,8 @@ Input: the shipped 36-frame fr3_teddy sample, imported and mapped (shipped rnrma
 at run time. Timed, all in this process on the same frames:
 - the tracking step of rnrmap++-pf (encode the frame, bin it with the two kept before it, rotations, F_q,
   correlation in a window around the cloud, filter update); goal at most 34 ms median (the paper's GPU
-  figure); beside it the same step on a single-frame query map (`--query-frames 1`, the paper's), and the
+  figure); in turn with it, the same step with the networks' weights in the default layout instead of
+  channels-last (the code before 2026-12-21's last change); beside it the same step on a single-frame query map (`--query-frames 1`, the paper's), and the
   query map alone: one frame, three, and three each encoded again (what each step did before 2026-12-21); the
   step and the global search with the networks as trained (not averaged over quarter turns);
 - the same step with the correlation done directly (a grouped conv2d of every heading over the whole map):
@@ -142,7 +143,13 @@ def main(argv: list[str] | None = None) -> int:
     rng = np.random.default_rng(0)
     n_p = 300
     results: dict = {"threads": torch.get_num_threads(), "particles": n_p, "frames": args.frames}
-    ours = time_steps(CorrelationFilter(CorrelationLocalizer(encoder, net, rnrmap), n_p, rng), replay, args.frames)
+    # ours and the networks' weights in the default (contiguous) layout, the code before 2026-12-21's last
+    # change, in turn so that the machine's drift falls on both alike
+    ours, contiguous = [], []
+    for _ in range(2):
+        ours += time_steps(CorrelationFilter(CorrelationLocalizer(encoder, net, rnrmap), n_p, rng), replay, args.frames)
+        contiguous += time_steps(CorrelationFilter(CorrelationLocalizer(encoder, net, rnrmap, channels_last=False),
+                                                   n_p, rng), replay, args.frames)
     single = time_steps(CorrelationFilter(CorrelationLocalizer(encoder, net, rnrmap), n_p, rng,
                                           FilterConfig(history=HistoryConfig(frames=1))), replay, args.frames)
     as_trained = time_steps(CorrelationFilter(CorrelationLocalizer(encoder, net, rnrmap, turns=1), n_p, rng),
@@ -153,6 +160,8 @@ def main(argv: list[str] | None = None) -> int:
     results.update({"step_ms_median": round(med, 2), "step_ms_p95": round(float(np.percentile(ours, 95)), 2),
                     "single_frame_step_ms_median": round(float(np.median(single)), 2),
                     "as_trained_step_ms_median": round(float(np.median(as_trained)), 2),
+                    "contiguous_step_ms_median": round(float(np.median(contiguous)), 2),
+                    "speedup_vs_contiguous": round(float(np.median(contiguous)) / med, 2),
                     "direct_step_ms_median": round(float(np.median(direct)), 2),
                     "locnerf_step_ms_median": round(float(np.median(locnerf)), 2),
                     "speedup_vs_direct": round(float(np.median(direct)) / med, 2),
@@ -193,6 +202,8 @@ def main(argv: list[str] | None = None) -> int:
     print(f"rnrmap++-pf tracking step: {med:.1f} ms median, {results['step_ms_p95']:.1f} ms p95 "
           f"(goal <= {GOAL_MS:.0f} ms: {'PASS' if med <= GOAL_MS else 'BELOW'}); on single-frame query maps "
           f"{results['single_frame_step_ms_median']:.1f} ms")
+    print(f"weights channels-last: tracking step {med:.1f} ms against {results['contiguous_step_ms_median']:.1f} ms "
+          f"in the default layout ({results['speedup_vs_contiguous']:.2f}x)")
     g = results["global_ms_median"]
     print(f"networks averaged over quarter turns: tracking step {med:.1f} ms against {results['as_trained_step_ms_median']:.1f} "
           f"ms as trained; global search {g['quarter_turns']:.1f} against {g['as_trained']:.1f} ms")

@@ -84,6 +84,33 @@ def test_averaged_over_quarter_turns_a_map_drawn_a_quarter_turn_round_scores_as_
                               atol=1e-4)
 
 
+def test_the_channels_last_copy_scores_as_the_network_and_leaves_the_caller_s_network_alone():
+    """The localizer runs a channels-last copy of the networks (faster convolutions on the CPU): its heatmaps,
+    global and windowed, are the default layout's to float precision, and the net it was given (one being
+    trained, say) keeps its own layout and weights."""
+    from workbench.localization.localizer import CorrelationLocalizer
+    from workbench.localization.network import LocalizerConfig, LocalizerNet
+    from workbench.rnrmap.mapfile import RNRMap
+
+    torch.manual_seed(3)
+    net = LocalizerNet(LocalizerConfig(latent_dim=4, feature_dim=4, widths=(4, 6, 8)))
+    before = {k: v.clone() for k, v in net.state_dict().items()}
+    M, N = torch.randn(4, 48, 40), (torch.rand(48, 40) > 0.3).float()
+    rnrmap = RNRMap(M, N, MapFrame(-6.0, -5.0, GridConfig(48, 40, 0.25)), np.zeros((4, 4), np.uint8), (0.0, 0.0), 0.25, {})
+    query = (torch.randn(4, 32, 32), (torch.rand(32, 32) > 0.5).float())
+    fast, plain = (CorrelationLocalizer(None, net, rnrmap, channels_last=c) for c in (True, False))
+    assert fast.net is not net and plain.net is net
+    assert fast.net.f_q.d0[0].weight.is_contiguous(memory_format=torch.channels_last)
+    lo, hi = np.array([-1.0, -0.5]), np.array([1.0, 0.75])
+    with torch.no_grad():
+        G_fast, G_plain = fast.global_heatmap(query).logits, plain.global_heatmap(query).logits
+        W_fast, W_plain = (loc.window_heatmap(query, lo, hi, 1.0, 0.3).logits for loc in (fast, plain))
+    spread = G_plain.std()  # how much the scores vary over the map: a wrong copy would err by about this
+    assert spread > 0
+    assert (G_fast - G_plain).abs().max() < 1e-3 * spread and (W_fast - W_plain).abs().max() < 1e-3 * spread
+    for k, v in net.state_dict().items():
+        assert v.is_contiguous() and torch.equal(v, before[k]), k
+
 def test_a_frame_registered_egocentrically_and_rotated_matches_its_own_world_map(sample_session):
     """The chain query map -> eq. 7 rotation -> correlation lands on the camera's cell and heading bin,
     with the raw codes as features (no learned network in the way)."""

@@ -3,6 +3,7 @@ query map, its rotations, F_q, and the heatmap, globally (FFT) or in a window ar
 
 from __future__ import annotations
 
+import copy
 import math
 from typing import Any
 
@@ -26,9 +27,11 @@ UNSEEN_PENALTY = 20.0  # logits of placements farther than that from any mapped 
 
 class CorrelationLocalizer:
     def __init__(self, encoder: RNRMapModel, net: LocalizerNet, rnrmap: RNRMap, angles: int | None = None,
-                 turns: int = TURNS) -> None:
+                 turns: int = TURNS, channels_last: bool = True) -> None:
         self.encoder = encoder
-        self.net = net
+        # a copy with its weights channels-last: the CPU's convolutions on the 32-cell queries run 1.3-1.9x
+        # faster on it (benchmarks/bench_localize.py); the caller's net (training's, say) stays as it was
+        self.net = copy.deepcopy(net).to(memory_format=torch.channels_last) if channels_last else net
         self.map = rnrmap
         self.frame = rnrmap.frame
         self.R = angles or net.config.angles
@@ -38,7 +41,7 @@ class CorrelationLocalizer:
             raise ValueError(f"the networks are averaged over 1 or 4 quarter turns, not {turns}")
         self.turns = turns
         with torch.no_grad():
-            self.key = net.key_features(rnrmap.M, rnrmap.N, turns)
+            self.key = self.net.key_features(rnrmap.M, rnrmap.N, turns)
             self.spectrum = KeySpectrum(self.key, self.q)
             seen = observed(rnrmap.N).float()[None, None]
             k = 2 * UNSEEN_DILATION_CELLS + 1
@@ -94,16 +97,22 @@ class CorrelationLocalizer:
     def _query_features(self, query: tuple[torch.Tensor, torch.Tensor], bins: np.ndarray) -> torch.Tensor:
         """F_q of the query turned to the heading bins (A,) -> (A, C, q, q). Averaged over quarter turns: heading
         r + k R / 4 is heading r's query turned k quarter turns, so each bin's features are the mean of those
-        headings' features turned back (the global search has every heading already; a window computes them)."""
+        headings' features turned back, and bin b + j R / 4's are bin b's turned j quarter turns: F_q runs on
+        the quarter turns of the bins' residues mod R / 4 only (at most R queries, however wide the window)."""
         if self.turns == 1 or self.R % 4:
             return self.net.query_features(*rotated_queries(*query, self.angles[torch.from_numpy(bins)]), self.turns)
         quarter = self.R // 4
-        if len(bins) == self.R:  # all of them (in order): the turned headings are among them
-            qf = self.net.query_features(*rotated_queries(*query, self.angles))
-            return sum(torch.rot90(qf.roll(-k * quarter, dims=0), -k, dims=(-2, -1)) for k in range(4)) / 4
-        every = np.concatenate([(bins + k * quarter) % self.R for k in range(4)])
+        bases, where = np.unique(bins % quarter, return_inverse=True)
+        every = np.concatenate([bases + k * quarter for k in range(4)])
         qf = self.net.query_features(*rotated_queries(*query, self.angles[torch.from_numpy(every)]))
-        return sum(torch.rot90(q, -k, dims=(-2, -1)) for k, q in enumerate(qf.chunk(4))) / 4
+        averaged = sum(torch.rot90(q, -k, dims=(-2, -1)) for k, q in enumerate(qf.chunk(4))) / 4
+        if len(bins) == len(bases) and np.array_equal(bins, bases):  # bins within one quarter, in order
+            return averaged
+        turn = bins // quarter
+        out = averaged.new_empty((len(bins),) + averaged.shape[1:])
+        for j in np.unique(turn):
+            out[turn == j] = torch.rot90(averaged[where[turn == j]], int(j), dims=(-2, -1))
+        return out
 
     def window_cells(self, lo_xy: np.ndarray, hi_xy: np.ndarray) -> int:
         s = self.frame.grid.cell_m
