@@ -230,6 +230,9 @@ def train_localizer(config: LocalizerTrainConfig) -> dict[str, Any]:
         if init_manifest.get("encoder", {}).get("model_sha256") != model_hash(manifest) or init.config != lcfg:
             raise UserInputError(config.init, "is a localizer for another encoder or of another shape")
         net.load_state_dict(init.state_dict())
+    # channels-last weights: the CPU's convolutions, forward and backward, run about 1.4x faster on them
+    # (the run-time localizer does the same; checkpoints are written contiguous, so nothing else changes)
+    net = net.to(memory_format=torch.channels_last)
     opt = torch.optim.Adam(net.parameters(), lr=config.lr)
     out = Path(config.out)
     out.mkdir(parents=True, exist_ok=True)
