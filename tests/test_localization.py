@@ -111,6 +111,7 @@ def test_the_channels_last_copy_scores_as_the_network_and_leaves_the_caller_s_ne
     for k, v in net.state_dict().items():
         assert v.is_contiguous() and torch.equal(v, before[k]), k
 
+
 def test_a_frame_registered_egocentrically_and_rotated_matches_its_own_world_map(sample_session):
     """The chain query map -> eq. 7 rotation -> correlation lands on the camera's cell and heading bin,
     with the raw codes as features (no learned network in the way)."""

@@ -29,9 +29,11 @@ class CorrelationLocalizer:
     def __init__(self, encoder: RNRMapModel, net: LocalizerNet, rnrmap: RNRMap, angles: int | None = None,
                  turns: int = TURNS, channels_last: bool = True) -> None:
         self.encoder = encoder
-        # a copy with its weights channels-last: the CPU's convolutions on the 32-cell queries run 1.3-1.9x
-        # faster on it (benchmarks/bench_localize.py); the caller's net (training's, say) stays as it was
-        self.net = copy.deepcopy(net).to(memory_format=torch.channels_last) if channels_last else net
+        # a copy with its weights channels-last: the CPU's convolutions run faster on it (the tracking step
+        # 1.2-1.4x, benchmarks/bench_localize.py); the caller's net (training's, say) stays as it was
+        self.net = net
+        if channels_last:
+            self.net = copy.deepcopy(net).to(memory_format=torch.channels_last).requires_grad_(False)
         self.map = rnrmap
         self.frame = rnrmap.frame
         self.R = angles or net.config.angles
