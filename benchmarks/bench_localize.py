@@ -7,8 +7,8 @@ at run time. Timed, all in this process on the same frames:
 - the tracking step of rnrmap++-pf (encode the frame, bin it with the two kept before it, rotations, F_q,
   correlation in a window around the cloud, filter update); goal at most 34 ms median (the paper's GPU
   figure); in turn with it, the same step with the networks' weights in the default layout instead of
-  channels-last (the code before 2026-12-21's last change); beside it the same step on a single-frame query map (`--query-frames 1`, the paper's), and the
-  query map alone: one frame, three, and three each encoded again (what each step did before 2026-12-21); the
+  channels-last (the code before commit 3c3223c); beside it the same step on a single-frame query map
+  (`--query-frames 1`, the paper's), and the query map alone: one frame, three, and three each encoded again (what each step did before 2026-12-21); the
   step and the global search with the networks as trained (not averaged over quarter turns);
 - the same step with the correlation done directly (a grouped conv2d of every heading over the whole map):
   goal ours at least 5x faster;
@@ -143,8 +143,7 @@ def main(argv: list[str] | None = None) -> int:
     rng = np.random.default_rng(0)
     n_p = 300
     results: dict = {"threads": torch.get_num_threads(), "particles": n_p, "frames": args.frames}
-    # ours and the networks' weights in the default (contiguous) layout, the code before 2026-12-21's last
-    # change, in turn so that the machine's drift falls on both alike
+    # ours and the networks' weights in the default (contiguous) layout, the code before commit 3c3223c, in turn so that the machine's drift falls on both alike
     ours, contiguous = [], []
     for _ in range(2):
         ours += time_steps(CorrelationFilter(CorrelationLocalizer(encoder, net, rnrmap), n_p, rng), replay, args.frames)

@@ -8,7 +8,7 @@ and the same number of actions:
 - the localization of one step of `rnrnav` (encode the frame, correlation in the window around the cloud,
   filter update): goal at most 40 ms median on 2 cores (the paper: 39.4 ms on the real Jackal's laptop);
 - the same with the localizer's weights in the default layout instead of channels-last (the code before
-  2026-12-21's last change), and with its networks as trained (not averaged over quarter turns);
+  commit 3c3223c), and with its networks as trained (not averaged over quarter turns);
 - the same for `rnrmap-optim` (the paper: 248 ms), reported as a ratio to rnrnav;
 - the rest of a step: rendering the simulated Kinect and planning (A* when it replans, the action otherwise);
 - placing a goal image once per episode, on the five landmark views: the heatmap's best place (the protocol),
