@@ -42,6 +42,7 @@ from recorders.sim.worlds import make_world
 from workbench.localization.checkpoint import load_localizer, shipped_localizer
 from workbench.localization.localizer import CorrelationLocalizer
 from workbench.localization.pose2d import planar_pose
+from workbench.localization.precision import query_dtype
 from workbench.localization.query_history import HistoryConfig
 from workbench.mapping import BuildMapConfig, build_map
 from workbench.navigation.method_names import NAV_ENCODER_OF, NAV_METHODS
@@ -102,6 +103,7 @@ class NavigateConfig:
     start: str = "heatmap"  # "views": the tracker starts where the first image is found among the map's keyframes
     # (the heatmap's global start where none matches; beside the paper)
     query_frames: int = HistoryConfig.frames  # rnrnav's filter: this frame and the ones kept before it (1: the paper's)
+    query_precision: str = "auto"  # F_q's float format (workbench/localization/precision.py)
 
 
 def viewpoints(world: World) -> list[tuple[str, tuple[float, float, float]]]:
@@ -303,7 +305,7 @@ def _navigate_world(config: NavigateConfig) -> dict[str, Any]:
     net, loc_manifest = load_localizer(shipped_localizer(variant))
     if loc_manifest.get("encoder", {}).get("model_sha256") != model_hash(manifest):
         raise UserInputError(shipped_localizer(variant), "reads the codes of another encoder than the shipped one")
-    loc = CorrelationLocalizer(encoder, net, rnrmap)
+    loc = CorrelationLocalizer(encoder, net, rnrmap, query_precision=config.query_precision)
     locator = GoalLocator(loc, DEPTH_CHECK_WEIGHT if config.goal_check == "depth" else 0.0)
     grid = planning_grid(rnrmap)
     views = config.goal_check == "views" or config.start == "views"
@@ -484,6 +486,7 @@ def summarize(config: NavigateConfig, rows: list[dict[str, Any]], loc_ms: list[f
         "goal": "oracle (ablation: the goal's true pose)" if config.oracle_goal else GOAL_LABELS[config.goal_check],
         "depth_weight": config.depth_weight if config.method == "rnrnav" else None,
         "query_frames": config.query_frames if config.method == "rnrnav" else None,
+        "query_precision": str(query_dtype(config.query_precision)).removeprefix("torch."),
         "start": "true start (the baseline)" if config.method == "odometry" else START_LABELS[config.start],
         "localized_goal_error_m_median": round(float(np.median([r["localized_goal_error_m"] for r in rows])), 3),
         "checkpoints": [checkpoint_identity(d) for d in used_checkpoints(config.method)], "machine": machine(),

@@ -6,8 +6,9 @@ Input: the shipped 36-frame fr3_teddy sample, imported and mapped (shipped rnrma
 at run time. Timed, all in this process on the same frames:
 - the tracking step of rnrmap++-pf (encode the frame, bin it with the two kept before it, rotations, F_q,
   correlation in a window around the cloud, filter update); goal at most 34 ms median (the paper's GPU
-  figure); in turn with it, the same step with the networks' weights in the default layout instead of
-  channels-last (the code before commit 3c3223c); beside it the same step on a single-frame query map
+  figure); in turn with it, the same step with F_q in float32 (`--query-precision float32`: the code before
+  2026-12-21's bfloat16 queries, where `auto` picks bfloat16) and with the networks' weights in the default
+  layout instead of channels-last, in float32 (the code before commit 3c3223c); beside it the same step on a single-frame query map
   (`--query-frames 1`, the paper's), and the query map alone: one frame, three, and three each encoded again (what each step did before 2026-12-21); the
   step and the global search with the networks as trained (not averaged over quarter turns);
 - the same step with the correlation done directly (a grouped conv2d of every heading over the whole map):
@@ -142,12 +143,17 @@ def main(argv: list[str] | None = None) -> int:
     net, _ = load_localizer(shipped_localizer("rnrmap++"))
     rng = np.random.default_rng(0)
     n_p = 300
-    results: dict = {"threads": torch.get_num_threads(), "particles": n_p, "frames": args.frames}
-    # ours and the networks' weights in the default (contiguous) layout, the code before commit 3c3223c, in turn so that the machine's drift falls on both alike
-    ours, contiguous = [], []
+    results: dict = {"threads": torch.get_num_threads(), "particles": n_p, "frames": args.frames,
+                     "query_precision": str(CorrelationLocalizer(encoder, net, rnrmap).query_dtype).removeprefix("torch.")}
+    # ours, F_q in float32, and the weights in the default (contiguous) layout in float32 (the code before
+    # commit 3c3223c), in turn so that the machine's drift falls on all three alike
+    ours, float32, contiguous = [], [], []
     for _ in range(2):
         ours += time_steps(CorrelationFilter(CorrelationLocalizer(encoder, net, rnrmap), n_p, rng), replay, args.frames)
-        contiguous += time_steps(CorrelationFilter(CorrelationLocalizer(encoder, net, rnrmap, channels_last=False),
+        float32 += time_steps(CorrelationFilter(CorrelationLocalizer(encoder, net, rnrmap, query_precision="float32"),
+                                                n_p, rng), replay, args.frames)
+        contiguous += time_steps(CorrelationFilter(CorrelationLocalizer(encoder, net, rnrmap, channels_last=False,
+                                                                        query_precision="float32"),
                                                    n_p, rng), replay, args.frames)
     single = time_steps(CorrelationFilter(CorrelationLocalizer(encoder, net, rnrmap), n_p, rng,
                                           FilterConfig(history=HistoryConfig(frames=1))), replay, args.frames)
@@ -159,6 +165,8 @@ def main(argv: list[str] | None = None) -> int:
     results.update({"step_ms_median": round(med, 2), "step_ms_p95": round(float(np.percentile(ours, 95)), 2),
                     "single_frame_step_ms_median": round(float(np.median(single)), 2),
                     "as_trained_step_ms_median": round(float(np.median(as_trained)), 2),
+                    "float32_step_ms_median": round(float(np.median(float32)), 2),
+                    "speedup_vs_float32": round(float(np.median(float32)) / med, 2),
                     "contiguous_step_ms_median": round(float(np.median(contiguous)), 2),
                     "speedup_vs_contiguous": round(float(np.median(contiguous)) / med, 2),
                     "direct_step_ms_median": round(float(np.median(direct)), 2),
@@ -201,8 +209,9 @@ def main(argv: list[str] | None = None) -> int:
     print(f"rnrmap++-pf tracking step: {med:.1f} ms median, {results['step_ms_p95']:.1f} ms p95 "
           f"(goal <= {GOAL_MS:.0f} ms: {'PASS' if med <= GOAL_MS else 'BELOW'}); on single-frame query maps "
           f"{results['single_frame_step_ms_median']:.1f} ms")
-    print(f"weights channels-last: tracking step {med:.1f} ms against {results['contiguous_step_ms_median']:.1f} ms "
-          f"in the default layout ({results['speedup_vs_contiguous']:.2f}x)")
+    print(f"F_q in {results['query_precision']}: tracking step {med:.1f} ms against {results['float32_step_ms_median']:.1f} "
+          f"ms in float32 ({results['speedup_vs_float32']:.2f}x); against {results['contiguous_step_ms_median']:.1f} ms "
+          f"in float32 with the weights in the default layout ({results['speedup_vs_contiguous']:.2f}x)")
     g = results["global_ms_median"]
     print(f"networks averaged over quarter turns: tracking step {med:.1f} ms against {results['as_trained_step_ms_median']:.1f} "
           f"ms as trained; global search {g['quarter_turns']:.1f} against {g['as_trained']:.1f} ms")

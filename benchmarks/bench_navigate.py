@@ -7,8 +7,9 @@ shipped rnrmap++ and rnrmap encoders. Timed in this process, on the same episode
 and the same number of actions:
 - the localization of one step of `rnrnav` (encode the frame, correlation in the window around the cloud,
   filter update): goal at most 40 ms median on 2 cores (the paper: 39.4 ms on the real Jackal's laptop);
-- the same with the localizer's weights in the default layout instead of channels-last (the code before
-  commit 3c3223c), and with its networks as trained (not averaged over quarter turns);
+- the same with F_q in float32 (`--query-precision float32`; `auto` picks bfloat16 where the CPU has it,
+  since 2026-12-21), with the localizer's weights in the default layout instead of channels-last, in float32
+  (the code before commit 3c3223c), and with its networks as trained (not averaged over quarter turns);
 - the same for `rnrmap-optim` (the paper: 248 ms), reported as a ratio to rnrnav;
 - the rest of a step: rendering the simulated Kinect and planning (A* when it replans, the action otherwise);
 - placing a goal image once per episode, on the five landmark views: the heatmap's best place (the protocol),
@@ -40,6 +41,7 @@ from workbench.localization.checkpoint import load_localizer, shipped_localizer 
 from workbench.localization.localizer import CorrelationLocalizer  # noqa: E402
 from workbench.localization.methods import CorrelationFilter, free_area_m2  # noqa: E402
 from workbench.localization.particle_filter import particle_count  # noqa: E402
+from workbench.localization.precision import query_dtype  # noqa: E402
 from workbench.localization.pose2d import planar_pose  # noqa: E402
 from workbench.mapping import BuildMapConfig, build_map  # noqa: E402
 from workbench.navigation.goal_retrieval import KeyframeIndex, map_keyframes  # noqa: E402
@@ -80,7 +82,8 @@ def run(method: str, variant: str, survey: Path, tmp: Path, steps: int) -> dict[
     encoder, _ = load_checkpoint(shipped(variant))
     net, _ = load_localizer(shipped_localizer(variant))
     loc = CorrelationLocalizer(encoder, net, rnrmap, turns=1 if method == "rnrnav-as-trained" else 4,
-                               channels_last=method != "rnrnav-contiguous")
+                               channels_last=method != "rnrnav-contiguous",
+                               query_precision="float32" if method in ("rnrnav-float32", "rnrnav-contiguous") else "auto")
     grid = planning_grid(rnrmap)
     points = viewpoints(world)
     kinect = KinectConfig(width=NAV_RESOLUTION[0], height=NAV_RESOLUTION[1])
@@ -90,7 +93,8 @@ def run(method: str, variant: str, survey: Path, tmp: Path, steps: int) -> dict[
     if method == "rnrnav-as-trained":  # rnrnav's filter with the networks as trained (not averaged over quarter turns)
         tracker = CorrelationFilter(loc, particle_count(free_area_m2(rnrmap)), np.random.default_rng(0))
     else:
-        tracker = make_tracker(method.removesuffix("-contiguous"), loc, encoder, rnrmap, np.random.default_rng(0))
+        tracker = make_tracker(method.removesuffix("-contiguous").removesuffix("-float32"), loc, encoder, rnrmap,
+                               np.random.default_rng(0))
     t0 = time.perf_counter()
     with torch.set_grad_enabled(method == "rnrmap-optim"):
         ep = navigate(robot, tracker, grid, goal, 1.0, NavigationConfig(max_steps=steps))
@@ -147,6 +151,7 @@ def main() -> None:
             record_simulation(SimConfig("lab", "survey", 40.0, 0, *NAV_RESOLUTION), survey)
         results = {"threads": torch.get_num_threads(),
                    "rnrnav": run("rnrnav", "rnrmap++", survey, tmp, args.steps),
+                   "rnrnav-float32": run("rnrnav-float32", "rnrmap++", survey, tmp, args.steps),
                    "rnrnav-contiguous": run("rnrnav-contiguous", "rnrmap++", survey, tmp, args.steps),
                    "rnrnav-as-trained": run("rnrnav-as-trained", "rnrmap++", survey, tmp, args.steps),
                    "rnrmap-optim": run("rnrmap-optim", "rnrmap", survey, tmp, args.steps),
@@ -155,13 +160,16 @@ def main() -> None:
     results["optim_over_rnrnav"] = o["loc_ms_median"] / r["loc_ms_median"]
     results["goal_ms"] = GOAL_MS
     print(f"threads {results['threads']}")
-    for name in ("rnrnav", "rnrnav-contiguous", "rnrnav-as-trained", "rnrmap-optim"):
+    for name in ("rnrnav", "rnrnav-float32", "rnrnav-contiguous", "rnrnav-as-trained", "rnrmap-optim"):
         x = results[name]
         print(f"{name:19s} localization {x['loc_ms_median']:7.1f} ms median ({x['loc_ms_p95']:.1f} p95), "
               f"render {x['observe_ms_median']:.1f} ms, planning and the rest {x['other_ms_per_step']:.1f} ms per step "
               f"({x['steps']} steps)")
+    results["float32_over_rnrnav"] = results["rnrnav-float32"]["loc_ms_median"] / r["loc_ms_median"]
     results["contiguous_over_rnrnav"] = results["rnrnav-contiguous"]["loc_ms_median"] / r["loc_ms_median"]
-    print(f"default layout / channels-last: {results['contiguous_over_rnrnav']:.2f}x")
+    results["query_precision"] = str(query_dtype("auto")).removeprefix("torch.")
+    print(f"F_q float32 / {results['query_precision']}: {results['float32_over_rnrnav']:.2f}x; default layout in "
+          f"float32 / ours: {results['contiguous_over_rnrnav']:.2f}x")
     print(f"rnrmap-optim / rnrnav: {results['optim_over_rnrnav']:.1f}x; goal for rnrnav: {GOAL_MS} ms "
           f"({'met' if r['loc_ms_median'] <= GOAL_MS else 'not met'})")
     g = results["goal"]

@@ -98,7 +98,7 @@ def test_the_channels_last_copy_scores_as_the_network_and_leaves_the_caller_s_ne
     M, N = torch.randn(4, 48, 40), (torch.rand(48, 40) > 0.3).float()
     rnrmap = RNRMap(M, N, MapFrame(-6.0, -5.0, GridConfig(48, 40, 0.25)), np.zeros((4, 4), np.uint8), (0.0, 0.0), 0.25, {})
     query = (torch.randn(4, 32, 32), (torch.rand(32, 32) > 0.5).float())
-    fast, plain = (CorrelationLocalizer(None, net, rnrmap, channels_last=c) for c in (True, False))
+    fast, plain = (CorrelationLocalizer(None, net, rnrmap, channels_last=c, query_precision="float32") for c in (True, False))
     assert fast.net is not net and plain.net is net
     assert fast.net.f_q.d0[0].weight.is_contiguous(memory_format=torch.channels_last)
     lo, hi = np.array([-1.0, -0.5]), np.array([1.0, 0.75])
@@ -110,6 +110,20 @@ def test_the_channels_last_copy_scores_as_the_network_and_leaves_the_caller_s_ne
     assert (G_fast - G_plain).abs().max() < 1e-3 * spread and (W_fast - W_plain).abs().max() < 1e-3 * spread
     for k, v in net.state_dict().items():
         assert v.is_contiguous() and torch.equal(v, before[k]), k
+
+
+def test_the_cpu_s_bfloat16_instructions_are_read_from_its_flags(tmp_path):
+    """`auto` runs F_q in bfloat16 only where the CPU multiplies it natively: elsewhere it would be slower."""
+    from workbench.localization.precision import cpu_has_native_bf16, query_dtype
+
+    zen4, older = tmp_path / "zen4", tmp_path / "older"
+    zen4.write_text("processor\t: 0\nflags\t\t: fpu avx2 avx512f avx512_bf16 avx512_vnni\n")
+    older.write_text("processor\t: 0\nflags\t\t: fpu avx2 avx512f avx512_vnni\nbugs\t\t: avx512_bf16\n")
+    assert cpu_has_native_bf16(zen4) and not cpu_has_native_bf16(older)
+    assert not cpu_has_native_bf16(tmp_path / "absent")
+    assert query_dtype("float32") == torch.float32 and query_dtype("bfloat16") == torch.bfloat16
+    with pytest.raises(ValueError, match="query precision"):
+        query_dtype("half")
 
 
 def test_a_frame_registered_egocentrically_and_rotated_matches_its_own_world_map(sample_session):

@@ -59,6 +59,31 @@ def test_localize_runs_every_method_and_writes_its_results(jackal, cli, tmp_path
     assert code == 2 and "--force" in err
 
 
+def test_bfloat16_queries_find_the_float32_heatmap_s_best_placements_on_real_frames(jackal):
+    """F_q in bfloat16 (the default where the CPU has it) moves the shipped localizer's logits by hundredths,
+    never its best cell and heading, and leaves the caller's network in float32."""
+    import torch
+
+    from workbench.localization.checkpoint import load_localizer, shipped_localizer
+    from workbench.localization.localizer import CorrelationLocalizer
+    from workbench.localization.replay import LocalizeConfig, load_resources, read_replay
+
+    cfg = LocalizeConfig(jackal["session"], jackal["rnrmap++"], jackal["root"] / "unused")
+    rnrmap, gravity, encoder, _ = load_resources(cfg)
+    replay = read_replay(cfg, gravity)
+    net, _ = load_localizer(shipped_localizer("rnrmap++"))
+    exact, fast = (CorrelationLocalizer(encoder, net, rnrmap, query_precision=p) for p in ("float32", "bfloat16"))
+    assert fast.net.f_q.out.weight.dtype == torch.bfloat16 and net.f_q.out.weight.dtype == torch.float32
+    for obs in replay.observations[::40]:
+        query = exact.encode(obs.rgb, obs.depth, obs.K, obs.T)
+        H, H_fast = exact.global_heatmap(query).logits, fast.global_heatmap(query).logits
+        assert H_fast.dtype == torch.float32
+        spread = H.max() - H.median()  # a wrong network errs by about this
+        assert spread > 10
+        assert (H_fast - H).abs().max() < 0.005 * spread
+        assert int(H_fast.argmax()) == int(H.argmax())
+
+
 def test_the_shipped_filter_finds_the_robot_from_a_global_start_and_tracks_it(jackal, cli, tmp_path):
     """A drive the localizer never saw (its apartment, not this route): no start pose given, RNR-Nav with the
     shipped checkpoints finds the robot on the whole map and stays within 0.5 m; the argmax alone does worse."""

@@ -10,6 +10,7 @@ from pathlib import Path
 from rnrnav.arguments import (add_batch_arguments, add_rerun_arguments, batch_config, check_connect,
                               serve_if_asked)
 from rnrnav.output import print_result
+from workbench.localization.precision import PRECISIONS
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -49,6 +50,9 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--query-frames", type=int, default=h.frames, metavar="N",
                    help=f"the filters' query map holds this frame and up to N - 1 kept before it (each {h.spacing_m:g} m "
                    f"or {math.degrees(h.spacing_yaw):g} deg from the last), placed by the odometry (1: the paper's single frame)")
+    p.add_argument("--query-precision", choices=PRECISIONS, default="auto",
+                   help="F_q's float format: auto is bfloat16 where the CPU multiplies it natively (half the cost of F_q, "
+                   "logits within a few hundredths), float32 elsewhere")
     p.add_argument("--angles", type=int, help="R, discrete headings (default: the localizer's, 36)")
     p.add_argument("--pose-source", default="auto", help="what the estimate is scored against")
     p.add_argument("--seed", type=int, default=0)
@@ -89,7 +93,8 @@ def run(args: argparse.Namespace) -> int:
                                 args.angles, args.max_frames, args.pose_source, not args.no_rrd, args.force,
                                 progress=not args.json, rrd_path=args.rrd, connect=check_connect(args.connect),
                                 start_from_truth=args.start_from_truth, recovery=args.recovery,
-                                depth_weight=args.depth_weight, query_frames=args.query_frames))
+                                depth_weight=args.depth_weight, query_frames=args.query_frames,
+                                query_precision=args.query_precision))
 
     for warning in m.get("warnings", []):
         print(f"rnrnav: warning: {warning}", file=sys.stderr)

@@ -8,6 +8,7 @@ from pathlib import Path
 
 from rnrnav.arguments import add_rerun_arguments, check_connect, serve_if_asked
 from rnrnav.output import print_result
+from workbench.localization.precision import PRECISIONS
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -48,6 +49,9 @@ def register(sub: argparse._SubParsersAction) -> None:
                    help=f"rnrnav's filter reads a query map of this frame and up to N - 1 kept before it (each "
                    f"{h.spacing_m:g} m or {math.degrees(h.spacing_yaw):g} deg from the last), placed by the odometry, as "
                    "`localize` (1: the paper's single frame)")
+    p.add_argument("--query-precision", choices=PRECISIONS, default="auto",
+                   help="F_q's float format: auto is bfloat16 where the CPU multiplies it natively (half the cost of F_q, "
+                   "logits within a few hundredths), float32 elsewhere")
     p.add_argument("--start", choices=("heatmap", "views"), default="heatmap",
                    help="beside the paper: views starts the tracker where the first image is found among the map's "
                    "keyframes (as --goal-check views finds the goal), the heatmap's global start where none matches")
@@ -74,7 +78,8 @@ def run(args: argparse.Namespace) -> int:
                                       args.seed, args.max_steps, args.min_goal_score, args.oracle_goal,
                                       not args.no_rrd, args.force, progress=not args.json, rrd_path=args.rrd,
                                       connect=check_connect(args.connect), goal_check=args.goal_check, start=args.start,
-                                      depth_weight=args.depth_weight, query_frames=args.query_frames))
+                                      depth_weight=args.depth_weight, query_frames=args.query_frames,
+                                      query_precision=args.query_precision))
     print_result(args.json, m, lambda: (
         f"{m['method']} in {m['world']}: {m['episodes']} episodes, success {100 * m['success_rate']:.1f} % "
         f"(1 m: {100 * m['success_rate_1m']:.1f} %), SPL {m['spl']:.3f}, {m['collisions']} collided, "

@@ -14,6 +14,7 @@ import torch.nn.functional as F
 from workbench.localization.correlation import KeySpectrum, correlate_window
 from workbench.localization.heatmap import Heatmap
 from workbench.localization.network import LocalizerNet
+from workbench.localization.precision import query_dtype
 from workbench.localization.query import FrameCodes, binned_query, frame_codes, headings, query_map, rotated_queries
 from workbench.rnrmap.mapfile import RNRMap
 from workbench.rnrmap.model import RNRMapModel
@@ -27,13 +28,18 @@ UNSEEN_PENALTY = 20.0  # logits of placements farther than that from any mapped 
 
 class CorrelationLocalizer:
     def __init__(self, encoder: RNRMapModel, net: LocalizerNet, rnrmap: RNRMap, angles: int | None = None,
-                 turns: int = TURNS, channels_last: bool = True) -> None:
+                 turns: int = TURNS, channels_last: bool = True, query_precision: str = "auto") -> None:
         self.encoder = encoder
         # a copy with its weights channels-last: the CPU's convolutions run faster on it (the tracking step
-        # 1.2-1.4x, benchmarks/bench_localize.py); the caller's net (training's, say) stays as it was
+        # 1.2-1.4x, benchmarks/bench_localize.py), F_q's in bfloat16 where that is faster (precision.py);
+        # the caller's net (training's, say) stays as it was
         self.net = net
-        if channels_last:
-            self.net = copy.deepcopy(net).to(memory_format=torch.channels_last).requires_grad_(False)
+        self.query_dtype = query_dtype(query_precision)
+        if channels_last or self.query_dtype != torch.float32:
+            self.net = copy.deepcopy(net).requires_grad_(False)
+            if channels_last:
+                self.net.to(memory_format=torch.channels_last)
+            self.net.f_q.to(self.query_dtype)
         self.map = rnrmap
         self.frame = rnrmap.frame
         self.R = angles or net.config.angles
@@ -105,8 +111,12 @@ class CorrelationLocalizer:
             return self.net.query_features(*rotated_queries(*query, self.angles[torch.from_numpy(bins)]), self.turns)
         quarter = self.R // 4
         bases, where = np.unique(bins % quarter, return_inverse=True)
-        every = np.concatenate([bases + k * quarter for k in range(4)])
-        qf = self.net.query_features(*rotated_queries(*query, self.angles[torch.from_numpy(every)]))
+        # eq. 7 on the residues only: a grid turned k quarter turns more is the same grid's rot90 (exactly,
+        # about the query's centre point), a quarter of grid_sample's cost
+        M_b, N_b = rotated_queries(*query, self.angles[torch.from_numpy(bases)])
+        M_r = torch.cat([torch.rot90(M_b, k, dims=(-2, -1)) for k in range(4)])
+        N_r = torch.cat([torch.rot90(N_b, k, dims=(-2, -1)) for k in range(4)])
+        qf = self.net.query_features(M_r, N_r)
         averaged = sum(torch.rot90(q, -k, dims=(-2, -1)) for k, q in enumerate(qf.chunk(4))) / 4
         if len(bins) == len(bases) and np.array_equal(bins, bases):  # bins within one quarter, in order
             return averaged

@@ -71,6 +71,7 @@ class LocalizeConfig:
     recovery: str = "inject"  # the filters' answer to a better match elsewhere (FilterConfig.recovery)
     depth_weight: float = 0.0  # the filters' depth-scan term beside the heatmap (FilterConfig.depth_weight)
     query_frames: int = HistoryConfig.frames  # the filters' query map: this frame and the ones kept before it
+    query_precision: str = "auto"  # F_q's float format (precision.py): bfloat16 where the CPU has it natively
 
 
 @dataclass
@@ -188,6 +189,12 @@ def kidnapped(r: Replay, at_s: float) -> Replay:
                                "distance_m": round(float(dist[far[0]]), 3)})
 
 
+def query_precision_of(method: Any) -> str | None:
+    """The float format the method's F_q runs in (None: no correlation localizer)."""
+    loc = getattr(method, "loc", None)
+    return str(loc.query_dtype).removeprefix("torch.") if isinstance(loc, CorrelationLocalizer) else None
+
+
 def make_method(config: LocalizeConfig, rnrmap: RNRMap, encoder: Any, rng: np.random.Generator):
     n = particle_count(free_area_m2(rnrmap))
     m = config.method
@@ -201,7 +208,7 @@ def make_method(config: LocalizeConfig, rnrmap: RNRMap, encoder: Any, rng: np.ra
     net, manifest = load_localizer(loc_dir)
     if manifest.get("encoder", {}).get("model_sha256") != rnrmap.info.get("model_sha256"):
         raise UserInputError(loc_dir, f"reads the codes of another encoder than the one that built {config.map}")
-    loc = CorrelationLocalizer(encoder, net, rnrmap, config.angles)
+    loc = CorrelationLocalizer(encoder, net, rnrmap, config.angles, query_precision=config.query_precision)
     if not m.endswith("-pf"):
         return CorrelationArgmax(loc)
     return CorrelationFilter(loc, n, rng, FilterConfig(recovery=config.recovery, depth_weight=config.depth_weight,
@@ -303,6 +310,7 @@ def _localize(config: LocalizeConfig) -> dict[str, Any]:
         "recovery": config.recovery if config.method.endswith("-pf") else None,
         "depth_weight": config.depth_weight if config.method.endswith("-pf") else None,
         "query_frames": config.query_frames if config.method.endswith("-pf") else None,
+        "query_precision": query_precision_of(method),
         "encoder": described["encoder"], "variant": described["variant"],
         "checkpoints": [checkpoint_identity(d) for d in used_checkpoints(config, described)], "machine": machine(),
         "odometry_baseline": {"e_dist_m": round(float(dead_m.mean()), 4), "e_ori_deg": round(float(dead_deg.mean()), 3),
