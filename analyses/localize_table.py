@@ -51,6 +51,7 @@ class TableConfig:
     progress: bool = False
     batch: BatchConfig = field(default_factory=BatchConfig)  # serial, local workers or Ray
     tracking: bool = False  # also the filters from the true first pose (rows "<method>-from-truth")
+    query_precision: str = "auto"  # F_q's float format (workbench/localization/precision.py)
 
 
 def _pairs(config: TableConfig) -> list[tuple[str, Path, Path]]:
@@ -108,7 +109,7 @@ def localize_table(config: TableConfig) -> dict[str, Any]:
                 max_frames = None if config.max_frames is None else max(2, config.max_frames // (every // config.every))
                 cfg = LocalizeConfig(session, map_path, run_dir, method,
                                      every, seed=config.seed, max_frames=max_frames, kidnap_at=kidnap, overwrite=True,
-                                     start_from_truth=from_truth,
+                                     start_from_truth=from_truth, query_precision=config.query_precision,
                                      progress=config.progress and config.batch.workers == 1 and config.batch.ray is None)
                 jobs.append((label, name, Task(f"{label} {name}", "workbench.localization.replay:localize",
                                                {"config": cfg}), None))

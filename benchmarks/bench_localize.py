@@ -6,8 +6,8 @@ Input: the shipped 36-frame fr3_teddy sample, imported and mapped (shipped rnrma
 at run time. Timed, all in this process on the same frames:
 - the tracking step of rnrmap++-pf (encode the frame, bin it with the two kept before it, rotations, F_q,
   correlation in a window around the cloud, filter update); goal at most 34 ms median (the paper's GPU
-  figure); in turn with it, the same step with F_q in float32 (`--query-precision float32`: the code before
-  2026-12-21's bfloat16 queries, where `auto` picks bfloat16) and with the networks' weights in the default
+  figure); in turn with it, the same step with F_q in float32 (`--query-precision float32`; `auto` picks
+  bfloat16 where the CPU has it, since 2026-12-21) and with the networks' weights in the default
   layout instead of channels-last, in float32 (the code before commit 3c3223c); beside it the same step on a single-frame query map
   (`--query-frames 1`, the paper's), and the query map alone: one frame, three, and three each encoded again (what each step did before 2026-12-21); the
   step and the global search with the networks as trained (not averaged over quarter turns);

@@ -70,13 +70,14 @@ def test_averaged_over_quarter_turns_a_map_drawn_a_quarter_turn_round_scores_as_
     query = (torch.randn(4, 32, 32), (torch.rand(32, 32) > 0.5).float())
     with torch.no_grad():
         for turns in (4, 1):
-            H, H_turned = (CorrelationLocalizer(None, net, m, turns=turns).global_heatmap(query).logits for m in maps)
+            H, H_turned = (CorrelationLocalizer(None, net, m, turns=turns, query_precision="float32").global_heatmap(query).logits
+                           for m in maps)
             # H holds grid points (Heatmap.pose_of): point (u, v) turns to (U - v, u), one row past the array's turn
             # (the map's edge rows aside, where F_E's padding falls one row apart)
             turned = torch.rot90(H, 1, dims=(-2, -1)).roll(9, dims=0)
             same = torch.allclose(H_turned[:, 3:-2, 2:-2], turned[:, 2:-3, 2:-2], atol=1e-4)
             assert same == (turns == 4)
-        loc = CorrelationLocalizer(None, net, maps[0], turns=4)  # a tracking window scores as the global search
+        loc = CorrelationLocalizer(None, net, maps[0], turns=4, query_precision="float32")  # a window scores as the global search
         lo, hi = np.array([-1.0, -0.5]), np.array([1.0, 0.75])
         W, G = loc.window_heatmap(query, lo, hi, 1.0, 0.3), loc.global_heatmap(query)
         bins = (W.r0 + np.arange(W.logits.shape[0])) % 36
@@ -124,6 +125,58 @@ def test_the_cpu_s_bfloat16_instructions_are_read_from_its_flags(tmp_path):
     assert query_dtype("float32") == torch.float32 and query_dtype("bfloat16") == torch.bfloat16
     with pytest.raises(ValueError, match="query precision"):
         query_dtype("half")
+
+
+@pytest.mark.parametrize("native", [True, False])
+def test_auto_precision_follows_the_cpu(monkeypatch, native):
+    from workbench.localization import precision
+    from workbench.localization.localizer import CorrelationLocalizer
+    from workbench.localization.network import LocalizerConfig, LocalizerNet
+    from workbench.rnrmap.mapfile import RNRMap
+
+    monkeypatch.setattr(precision, "cpu_has_native_bf16", lambda: native)
+    net = LocalizerNet(LocalizerConfig(latent_dim=4, feature_dim=4, widths=(4, 4, 4)))
+    rnrmap = RNRMap(torch.randn(4, 40, 40), torch.ones(40, 40), MapFrame(-5.0, -5.0, GridConfig(40, 40, 0.25)),
+                    np.zeros((4, 4), np.uint8), (0.0, 0.0), 0.25, {})
+    loc = CorrelationLocalizer(None, net, rnrmap)
+    expected = torch.bfloat16 if native else torch.float32
+    assert loc.query_dtype == expected and loc.net.f_q.out.weight.dtype == expected
+    assert loc.net.f_k.out.weight.dtype == torch.float32 and net.f_q.out.weight.dtype == torch.float32
+
+
+def test_the_window_s_quarter_turns_by_rot90_give_f_q_on_every_heading_turned_by_eq_7():
+    """A window's bins b + j R / 4 are taken from F_q on the residues' queries turned by rot90, not by eq. 7 again:
+    the features must be those of F_q on the queries eq. 7 turns to each heading, averaged over quarter turns."""
+    from workbench.localization.localizer import CorrelationLocalizer
+    from workbench.localization.network import LocalizerConfig, LocalizerNet
+    from workbench.localization.query import rotated_queries
+    from workbench.rnrmap.mapfile import RNRMap
+    from workbench.rnrmap.registration import observed
+
+    torch.manual_seed(5)
+    net = LocalizerNet(LocalizerConfig(latent_dim=4, feature_dim=4, widths=(4, 6, 8)))
+    rnrmap = RNRMap(torch.randn(4, 40, 40), torch.ones(40, 40), MapFrame(-5.0, -5.0, GridConfig(40, 40, 0.25)),
+                    np.zeros((4, 4), np.uint8), (0.0, 0.0), 0.25, {})
+    loc = CorrelationLocalizer(None, net, rnrmap, query_precision="float32")
+    N = torch.zeros(32, 32)
+    N[4:20, 10:28] = torch.rand(16, 18) + 0.1  # an off-centre view, so that a wrong turn moves it
+    query = (torch.randn(4, 32, 32), N)
+    bins = np.array([34, 35, 0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 10])  # a window across bin 0 and a quarter turn
+    with torch.no_grad():
+        got = loc._query_features(query, bins)
+        M_r, N_r = rotated_queries(*query, loc.angles[torch.from_numpy(bins)])
+        want = []
+        for r in bins:  # each heading's features: F_q on its four quarter turns' eq. 7 queries, turned back
+            turned = [rotated_queries(*query, loc.angles[[(r + k * 9) % 36]]) for k in range(4)]
+            feats = [torch.rot90(loc.net.query_features(*t), -k, dims=(-2, -1)) for k, t in enumerate(turned)]
+            want.append(sum(feats) / 4)
+        want = torch.cat(want)
+    # bins 0 and 9 left out: eq. 7 at a multiple of 90 degrees (cos = -4e-8) leaks weights of 1e-8 into the cells
+    # beside the view, which then count as observed; the rot90 the localizer uses there is exact
+    off_axis = torch.from_numpy(bins % 9 != 0)
+    seen = (observed(N_r)[:, None] & off_axis[:, None, None, None]).expand_as(got)
+    assert want[seen].abs().max() > 0.01
+    assert torch.allclose(got[seen], want[seen], atol=1e-4)
 
 
 def test_a_frame_registered_egocentrically_and_rotated_matches_its_own_world_map(sample_session):

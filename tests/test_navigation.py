@@ -311,9 +311,10 @@ def test_the_filter_weighing_the_depth_scan_is_its_own_row_and_a_negative_weight
 def test_single_frame_query_maps_are_their_own_row_and_zero_frames_are_refused(lab_survey, cli, tmp_path):
     run = tmp_path / "single"
     code, out, err = cli("navigate", "--world", "lab", "--method", "rnrnav", "--pairs", "1-2", "--survey", lab_survey,
-                         "--max-steps", "3", "--query-frames", "1", "--no-rrd", "--out", run, "--json")
+                         "--max-steps", "3", "--query-frames", "1", "--query-precision", "float32", "--no-rrd", "--out", run,
+                         "--json")
     assert code == 0, err
-    assert json.loads(out)["query_frames"] == 1
+    assert json.loads(out)["query_frames"] == 1 and json.loads(out)["query_precision"] == "float32"
     assert cli("navigate-table", run, "--out", tmp_path / "t.md")[0] == 0
     assert "| RNR-Nav, single-frame query maps (the paper's) | " in (tmp_path / "t.md").read_text()
     code, _, err = cli("navigate", "--world", "lab", "--survey", lab_survey, "--query-frames", "0", "--out", tmp_path / "z")

@@ -79,6 +79,8 @@ def register(sub: argparse._SubParsersAction) -> None:
     t.add_argument("--kidnap-at", type=float, metavar="T", help="also run rnrmap++-pf kidnapped T seconds in")
     t.add_argument("--tracking", action="store_true",
                    help="also run the filters from the true first pose (where odometry alone starts) as rows of their own")
+    t.add_argument("--query-precision", choices=PRECISIONS, default="auto",
+                   help="F_q's float format in every run, as `localize --query-precision`")
     t.add_argument("--force", action="store_true", help="redo runs that already have metrics.json")
     add_batch_arguments(t)
     t.add_argument("--json", action="store_true")
@@ -120,7 +122,8 @@ def run_table(args: argparse.Namespace) -> int:
 
     result = localize_table(TableConfig(tuple(args.sessions), args.out, args.protocol, tuple(args.methods), args.every,
                                         args.render_every, args.max_frames, args.seed, args.force, args.kidnap_at,
-                                        progress=not args.json, batch=batch_config(args), tracking=args.tracking))
+                                        progress=not args.json, batch=batch_config(args), tracking=args.tracking,
+                                        query_precision=args.query_precision))
     print_result(args.json, result, lambda: f"wrote {result['markdown']} ({len(result['runs'])} runs)")
     for failure in result["failed"]:  # the table lists them too; the other sessions finished
         print(f"rnrnav localize-table: failed: {failure}", file=sys.stderr)

@@ -97,8 +97,9 @@ class LocalizerNet(nn.Module):
 
     def query_features(self, M_r: torch.Tensor, N_r: torch.Tensor, turns: int = 1) -> torch.Tensor:
         """F_q on rotated queries (A, D, q, q), (A, q, q) -> (A, C, q, q), zero where the query saw nothing."""
-        x = map_input(M_r, N_r).to(self.f_q.out.weight.dtype)  # a bfloat16 copy's (localizer.py) runs in bfloat16
-        return turn_averaged(self.f_q, x, turns).to(M_r.dtype) * observed(N_r).to(M_r.dtype)[:, None]
+        x = map_input(M_r, N_r).to(self.f_q.out.weight.dtype)  # a bfloat16 copy's (localizer.py) runs in bfloat16,
+        # its outputs cast back before they are averaged
+        return turn_averaged(lambda t: self.f_q(t).to(M_r.dtype), x, turns) * observed(N_r).to(M_r.dtype)[:, None]
 
     def logits(self, scores: torch.Tensor, turns: int = 1) -> torch.Tensor:
         """F_E: correlation scores (A, u, v) -> heatmap logits (A, u, v), a few headings at a time: the same

@@ -61,7 +61,9 @@ OBSERVED_MIN = 1e-30  # a cell holds codes when its weight is above this: no fix
 def observed(N: torch.Tensor) -> torch.Tensor:
     """Cells (..., U, V) that hold codes. Softmax weights (eq. 4) sum to 1 over a frame's pixels, so a cell's
     weight can be 1e-10 and still be a real observation: any positive weight counts (the floor only keeps
-    denormals out of the division); bilinear rotation gives exact zeros where nothing was."""
+    denormals out of the division). Bilinear rotation gives exact zeros where nothing was, but for angles
+    whose cosine or sine float rounding leaves at about 1e-8 instead of 0 (quarter turns): there a cell beside
+    an observed one can get a weight of that order (the localizer turns its queries by rot90 instead)."""
     return N > OBSERVED_MIN
 
 
