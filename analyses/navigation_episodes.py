@@ -42,7 +42,7 @@ from recorders.sim.worlds import make_world
 from workbench.localization.checkpoint import load_localizer, shipped_localizer
 from workbench.localization.localizer import CorrelationLocalizer
 from workbench.localization.pose2d import planar_pose
-from workbench.localization.precision import query_dtype
+from workbench.localization.precision import dtype_name, query_dtype
 from workbench.localization.query_history import HistoryConfig
 from workbench.mapping import BuildMapConfig, build_map
 from workbench.navigation.method_names import NAV_ENCODER_OF, NAV_METHODS
@@ -486,7 +486,7 @@ def summarize(config: NavigateConfig, rows: list[dict[str, Any]], loc_ms: list[f
         "goal": "oracle (ablation: the goal's true pose)" if config.oracle_goal else GOAL_LABELS[config.goal_check],
         "depth_weight": config.depth_weight if config.method == "rnrnav" else None,
         "query_frames": config.query_frames if config.method == "rnrnav" else None,
-        "query_precision": str(query_dtype(config.query_precision)).removeprefix("torch."),
+        "query_precision": dtype_name(query_dtype(config.query_precision)),
         "start": "true start (the baseline)" if config.method == "odometry" else START_LABELS[config.start],
         "localized_goal_error_m_median": round(float(np.median([r["localized_goal_error_m"] for r in rows])), 3),
         "checkpoints": [checkpoint_identity(d) for d in used_checkpoints(config.method)], "machine": machine(),

@@ -144,7 +144,7 @@ def main(argv: list[str] | None = None) -> int:
     rng = np.random.default_rng(0)
     n_p = 300
     results: dict = {"threads": torch.get_num_threads(), "particles": n_p, "frames": args.frames,
-                     "query_precision": str(CorrelationLocalizer(encoder, net, rnrmap).query_dtype).removeprefix("torch.")}
+                     "query_precision": CorrelationLocalizer(encoder, net, rnrmap).query_precision}
     # ours, F_q in float32, and the weights in the default (contiguous) layout in float32 (the code before
     # commit 3c3223c), in turn so that the machine's drift falls on all three alike
     ours, float32, contiguous = [], [], []

@@ -41,7 +41,7 @@ from workbench.localization.checkpoint import load_localizer, shipped_localizer 
 from workbench.localization.localizer import CorrelationLocalizer  # noqa: E402
 from workbench.localization.methods import CorrelationFilter, free_area_m2  # noqa: E402
 from workbench.localization.particle_filter import particle_count  # noqa: E402
-from workbench.localization.precision import query_dtype  # noqa: E402
+from workbench.localization.precision import dtype_name, query_dtype  # noqa: E402
 from workbench.localization.pose2d import planar_pose  # noqa: E402
 from workbench.mapping import BuildMapConfig, build_map  # noqa: E402
 from workbench.navigation.goal_retrieval import KeyframeIndex, map_keyframes  # noqa: E402
@@ -167,7 +167,7 @@ def main() -> None:
               f"({x['steps']} steps)")
     results["float32_over_rnrnav"] = results["rnrnav-float32"]["loc_ms_median"] / r["loc_ms_median"]
     results["contiguous_over_rnrnav"] = results["rnrnav-contiguous"]["loc_ms_median"] / r["loc_ms_median"]
-    results["query_precision"] = str(query_dtype("auto")).removeprefix("torch.")
+    results["query_precision"] = dtype_name(query_dtype("auto"))
     print(f"F_q float32 / {results['query_precision']}: {results['float32_over_rnrnav']:.2f}x; default layout in "
           f"float32 / ours: {results['contiguous_over_rnrnav']:.2f}x")
     print(f"rnrmap-optim / rnrnav: {results['optim_over_rnrnav']:.1f}x; goal for rnrnav: {GOAL_MS} ms "

@@ -171,10 +171,7 @@ def test_the_window_s_quarter_turns_by_rot90_give_f_q_on_every_heading_turned_by
             feats = [torch.rot90(loc.net.query_features(*t), -k, dims=(-2, -1)) for k, t in enumerate(turned)]
             want.append(sum(feats) / 4)
         want = torch.cat(want)
-    # bins 0 and 9 left out: eq. 7 at a multiple of 90 degrees (cos = -4e-8) leaks weights of 1e-8 into the cells
-    # beside the view, which then count as observed; the rot90 the localizer uses there is exact
-    off_axis = torch.from_numpy(bins % 9 != 0)
-    seen = (observed(N_r)[:, None] & off_axis[:, None, None, None]).expand_as(got)
+    seen = observed(N_r)[:, None].expand_as(got)
     assert want[seen].abs().max() > 0.01
     assert torch.allclose(got[seen], want[seen], atol=1e-4)
 

@@ -12,7 +12,7 @@ from workbench.rnrmap.camera import backproject, positional_encoding, ray_depth,
 from workbench.rnrmap.config import GridConfig, ModelConfig
 from workbench.rnrmap.decoder import Decoder
 from workbench.rnrmap.encoder import Encoder
-from workbench.rnrmap.registration import MapFrame, fuse, normalized, register, rotate_map
+from workbench.rnrmap.registration import MapFrame, fuse, normalized, observed, register, rotate_map
 
 
 def naive_register(latents, beta, points, valid, frame):
@@ -71,6 +71,19 @@ def test_rotate_map_quarter_turn_moves_x_to_y_and_keeps_weights():
     assert torch.allclose(M_r[0, :, 4, 7], torch.tensor([1.0, -1.0]), atol=1e-4)
     M_0, N_0 = rotate_map(M, N, 0.0)
     assert torch.allclose(N_0, N, atol=1e-6) and torch.allclose(M_0, M, atol=1e-5)
+
+
+def test_rotate_map_by_quarter_turns_is_rot90_and_leaks_no_weight_beside_the_view():
+    """cos(pi / 2) is -4e-8 in float: unsnapped, the cells beside an observed one got weights of that order and
+    counted as observed (any positive weight does)."""
+    torch.manual_seed(0)
+    M, N = torch.randn(1, 3, 32, 32), torch.zeros(1, 32, 32)
+    N[0, 4:20, 10:28] = torch.rand(16, 18) + 0.1
+    for k in range(4):
+        M_r, N_r = rotate_map(M, N, k * math.pi / 2)
+        assert torch.equal(observed(N_r), observed(torch.rot90(N, k, dims=(-2, -1))))
+        assert torch.allclose(N_r, torch.rot90(N, k, dims=(-2, -1)), atol=1e-6)
+        assert torch.allclose(M_r, torch.rot90(M * observed(N)[:, None], k, dims=(-2, -1)), atol=1e-5)
 
 
 def test_rotate_map_keeps_the_importance_of_codes():

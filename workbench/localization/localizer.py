@@ -14,7 +14,7 @@ import torch.nn.functional as F
 from workbench.localization.correlation import KeySpectrum, correlate_window
 from workbench.localization.heatmap import Heatmap
 from workbench.localization.network import LocalizerNet
-from workbench.localization.precision import query_dtype
+from workbench.localization.precision import dtype_name, query_dtype
 from workbench.localization.query import FrameCodes, binned_query, frame_codes, headings, query_map, rotated_queries
 from workbench.rnrmap.mapfile import RNRMap
 from workbench.rnrmap.model import RNRMapModel
@@ -35,6 +35,7 @@ class CorrelationLocalizer:
         # the caller's net (training's, say) stays as it was
         self.net = net
         self.query_dtype = query_dtype(query_precision)
+        self.query_precision = dtype_name(self.query_dtype)  # as metrics.json names it
         if channels_last or self.query_dtype != torch.float32:
             self.net = copy.deepcopy(net).requires_grad_(False)
             if channels_last:
@@ -111,8 +112,8 @@ class CorrelationLocalizer:
             return self.net.query_features(*rotated_queries(*query, self.angles[torch.from_numpy(bins)]), self.turns)
         quarter = self.R // 4
         bases, where = np.unique(bins % quarter, return_inverse=True)
-        # eq. 7 on the residues only: a grid turned k quarter turns more is the same grid's rot90 (exactly,
-        # about the query's centre point), a quarter of grid_sample's cost
+        # eq. 7 on the residues only: a grid turned k quarter turns more is the same grid's rot90 (about the
+        # query's centre point, as rotate_map turns it), a quarter of grid_sample's cost
         M_b, N_b = rotated_queries(*query, self.angles[torch.from_numpy(bases)])
         M_r = torch.cat([torch.rot90(M_b, k, dims=(-2, -1)) for k in range(4)])
         N_r = torch.cat([torch.rot90(N_b, k, dims=(-2, -1)) for k in range(4)])

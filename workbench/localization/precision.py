@@ -25,6 +25,11 @@ def cpu_has_native_bf16(cpuinfo: Path = Path("/proc/cpuinfo")) -> bool:
     return any(f in flags for f in NATIVE_BF16_FLAGS)
 
 
+def dtype_name(dtype: torch.dtype) -> str:
+    """'bfloat16' or 'float32', as metrics.json and the benchmarks name the format."""
+    return str(dtype).removeprefix("torch.")
+
+
 def query_dtype(precision: str) -> torch.dtype:
     """`auto`: bfloat16 where native (cpu_has_native_bf16), float32 otherwise; or the format named."""
     import torch

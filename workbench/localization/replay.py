@@ -192,7 +192,7 @@ def kidnapped(r: Replay, at_s: float) -> Replay:
 def query_precision_of(method: Any) -> str | None:
     """The float format the method's F_q runs in (None: no correlation localizer)."""
     loc = getattr(method, "loc", None)
-    return str(loc.query_dtype).removeprefix("torch.") if isinstance(loc, CorrelationLocalizer) else None
+    return loc.query_precision if isinstance(loc, CorrelationLocalizer) else None
 
 
 def make_method(config: LocalizeConfig, rnrmap: RNRMap, encoder: Any, rng: np.random.Generator):

@@ -61,9 +61,7 @@ OBSERVED_MIN = 1e-30  # a cell holds codes when its weight is above this: no fix
 def observed(N: torch.Tensor) -> torch.Tensor:
     """Cells (..., U, V) that hold codes. Softmax weights (eq. 4) sum to 1 over a frame's pixels, so a cell's
     weight can be 1e-10 and still be a real observation: any positive weight counts (the floor only keeps
-    denormals out of the division). Bilinear rotation gives exact zeros where nothing was, but for angles
-    whose cosine or sine float rounding leaves at about 1e-8 instead of 0 (quarter turns): there a cell beside
-    an observed one can get a weight of that order (the localizer turns its queries by rot90 instead)."""
+    denormals out of the division); bilinear rotation gives exact zeros where nothing was (rotate_map)."""
     return N > OBSERVED_MIN
 
 
@@ -71,6 +69,9 @@ def normalized(S: torch.Tensor, N: torch.Tensor) -> torch.Tensor:
     """M = S / N where the cell is observed, 0 elsewhere; S (..., D, U, V), N (..., U, V)."""
     keep = observed(N)
     return S / torch.where(keep, N, torch.ones_like(N)).unsqueeze(-3) * keep.unsqueeze(-3)
+
+
+TRIG_SNAP = 1e-6  # |cos|, |sin| below this are a quarter turn's zero (an angle within a microradian of one)
 
 
 def rotate_map(M: torch.Tensor, N: torch.Tensor, angle_rad: float | torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
@@ -83,6 +84,10 @@ def rotate_map(M: torch.Tensor, N: torch.Tensor, angle_rad: float | torch.Tensor
     B = M.shape[0]
     a = torch.as_tensor(angle_rad, dtype=M.dtype, device=M.device).reshape(-1).expand(B)
     c, s = torch.cos(a), torch.sin(a)
+    # a quarter turn's cosine or sine comes out of float rounding as about 4e-8, not 0, which would leak weights
+    # of that order into the cells beside observed ones, and any positive weight counts as observed: snapped,
+    # a quarter turn samples exactly the cells torch.rot90 moves
+    c, s = torch.where(c.abs() < TRIG_SNAP, 0.0, c), torch.where(s.abs() < TRIG_SNAP, 0.0, s)
     # grid_sample's grid holds (x along V, y along U) in [-1, 1]: output cell p samples input R^-1 p.
     theta = torch.zeros(B, 2, 3, dtype=M.dtype, device=M.device)
     theta[:, 0, 0], theta[:, 0, 1] = c, -s
