@@ -61,8 +61,9 @@ def test_localize_runs_every_method_and_writes_its_results(jackal, cli, tmp_path
 
 
 def test_bfloat16_queries_find_the_float32_heatmap_s_best_placements_on_real_frames(jackal):
-    """F_q in bfloat16 (the default where the CPU has it) moves the shipped localizer's logits by hundredths,
-    not its best cell and heading, and leaves the caller's network in float32."""
+    """The query's networks (the encoder on the frame, F_q) in bfloat16, the default where the CPU has it, move
+    the shipped localizer's logits by hundredths, not its best cell and heading, and leave the caller's networks
+    in float32."""
     import torch
 
     from workbench.localization.checkpoint import load_localizer, shipped_localizer
@@ -75,9 +76,12 @@ def test_bfloat16_queries_find_the_float32_heatmap_s_best_placements_on_real_fra
     net, _ = load_localizer(shipped_localizer("rnrmap++"))
     exact, fast = (CorrelationLocalizer(encoder, net, rnrmap, query_precision=p) for p in ("float32", "bfloat16"))
     assert fast.net.f_q.out.weight.dtype == torch.bfloat16 and net.f_q.out.weight.dtype == torch.float32
+    assert fast.query_encoder.net[0].weight.dtype == torch.bfloat16
+    assert encoder.encoder.net[0].weight.dtype == torch.float32 and exact.query_encoder.net[0].weight.dtype == torch.float32
     for obs in replay.observations[::40]:
-        query = exact.encode(obs.rgb, obs.depth, obs.K, obs.T)
-        H, H_fast = exact.global_heatmap(query).logits, fast.global_heatmap(query).logits
+        query, query_fast = (loc.encode(obs.rgb, obs.depth, obs.K, obs.T) for loc in (exact, fast))
+        assert query_fast[0].dtype == torch.float32
+        H, H_fast = exact.global_heatmap(query).logits, fast.global_heatmap(query_fast).logits
         assert H_fast.dtype == torch.float32
         spread = H.max() - H.median()  # a wrong network errs by about this
         assert spread > 10

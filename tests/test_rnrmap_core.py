@@ -114,6 +114,29 @@ def test_backprojection_and_positional_encoding():
     assert pe.shape == (1, 18) and torch.isclose(pe[0, 0], torch.sin(torch.tensor(0.5)))
 
 
+def test_the_encoder_reads_colour_depth_and_gamma_of_each_pixel_s_point_in_the_trained_channel_order():
+    """The input is assembled plane by plane for speed; its channels must stay those the shipped weights were
+    trained on: r, g, b, depth / 5, then per band k sin(2^k x, y, z) and cos(2^k x, y, z), zero without depth."""
+    from workbench.rnrmap.encoder import DEPTH_SCALE_M
+
+    torch.manual_seed(2)
+    enc = Encoder(ModelConfig.for_variant("rnrmap++", encoder_width=8, latent_dim=4, pe_bands=3))
+    rgb, depth = torch.rand(2, 3, 6, 7), torch.rand(2, 6, 7) * 4 + 0.5
+    depth[0, :2] = 0.0
+    K = torch.tensor([[[8.0, 0, 3.0], [0, 8.0, 2.5], [0, 0, 1]]]).expand(2, 3, 3)
+    T = torch.eye(4).repeat(2, 1, 1)
+    T[1, :3, 3] = torch.tensor([1.0, -2.0, 0.6])
+    q = backproject(depth, K, T)
+    pe = [f(2.0 ** k * q) for k in range(3) for f in (torch.sin, torch.cos)]
+    expected = torch.cat([rgb.permute(0, 2, 3, 1), depth[..., None] / DEPTH_SCALE_M,
+                          torch.cat(pe, -1) * (depth > 0)[..., None]], -1).permute(0, 3, 1, 2)
+    x = enc.inputs(rgb, depth, K, T)
+    assert x.shape == (2, 4 + 18, 6, 7) and torch.equal(x, expected)
+    assert (x[0, 4:, :2] == 0).all() and (x[0, 4:, 2:] != 0).any()
+    grad = q.clone().requires_grad_()  # `optim` differentiates through gamma(q): same numbers on that path
+    assert torch.equal(positional_encoding(grad, 3), positional_encoding(q.permute(0, 3, 1, 2), 3, dim=1).permute(0, 2, 3, 1))
+
+
 @pytest.mark.parametrize("variant", ["rnrmap", "weight", "pe", "rnrmap++"])
 def test_encoder_weights_follow_the_variant(variant):
     cfg = ModelConfig.for_variant(variant, encoder_width=8, latent_dim=4, pe_bands=2)

@@ -51,8 +51,8 @@ def register(sub: argparse._SubParsersAction) -> None:
                    help=f"the filters' query map holds this frame and up to N - 1 kept before it (each {h.spacing_m:g} m "
                    f"or {math.degrees(h.spacing_yaw):g} deg from the last), placed by the odometry (1: the paper's single frame)")
     p.add_argument("--query-precision", choices=PRECISIONS, default="auto",
-                   help="F_q's float format: auto is bfloat16 where the CPU multiplies it natively (half the cost of F_q, "
-                   "logits within a few hundredths), float32 elsewhere")
+                   help="float format of the query's networks (F_q, the encoder on the frame): auto is bfloat16 where the CPU "
+                   "multiplies it natively (half the cost of F_q, logits within a few hundredths), float32 elsewhere")
     p.add_argument("--angles", type=int, help="R, discrete headings (default: the localizer's, 36)")
     p.add_argument("--pose-source", default="auto", help="what the estimate is scored against")
     p.add_argument("--seed", type=int, default=0)
@@ -80,7 +80,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     t.add_argument("--tracking", action="store_true",
                    help="also run the filters from the true first pose (where odometry alone starts) as rows of their own")
     t.add_argument("--query-precision", choices=PRECISIONS, default="auto",
-                   help="F_q's float format in every run, as `localize --query-precision`")
+                   help="the query's float format in every run, as `localize --query-precision`")
     t.add_argument("--force", action="store_true", help="redo runs that already have metrics.json")
     add_batch_arguments(t)
     t.add_argument("--json", action="store_true")

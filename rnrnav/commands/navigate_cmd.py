@@ -50,8 +50,8 @@ def register(sub: argparse._SubParsersAction) -> None:
                    f"{h.spacing_m:g} m or {math.degrees(h.spacing_yaw):g} deg from the last), placed by the odometry, as "
                    "`localize` (1: the paper's single frame)")
     p.add_argument("--query-precision", choices=PRECISIONS, default="auto",
-                   help="F_q's float format: auto is bfloat16 where the CPU multiplies it natively (half the cost of F_q, "
-                   "logits within a few hundredths), float32 elsewhere")
+                   help="float format of the query's networks (F_q, the encoder on the frame): auto is bfloat16 where the CPU "
+                   "multiplies it natively (half the cost of F_q, logits within a few hundredths), float32 elsewhere")
     p.add_argument("--start", choices=("heatmap", "views"), default="heatmap",
                    help="beside the paper: views starts the tracker where the first image is found among the map's "
                    "keyframes (as --goal-check views finds the goal), the heatmap's global start where none matches")

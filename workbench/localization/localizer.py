@@ -13,7 +13,7 @@ import torch.nn.functional as F
 
 from workbench.localization.correlation import KeySpectrum, correlate_window
 from workbench.localization.heatmap import Heatmap
-from workbench.localization.network import LocalizerNet
+from workbench.localization.network import LocalizerNet, map_input
 from workbench.localization.precision import dtype_name, query_dtype
 from workbench.localization.query import FrameCodes, binned_query, frame_codes, headings, query_map, rotated_queries
 from workbench.rnrmap.mapfile import RNRMap
@@ -27,13 +27,14 @@ UNSEEN_PENALTY = 20.0  # logits of placements farther than that from any mapped 
 
 
 class CorrelationLocalizer:
-    def __init__(self, encoder: RNRMapModel, net: LocalizerNet, rnrmap: RNRMap, angles: int | None = None,
+    def __init__(self, encoder: RNRMapModel | None, net: LocalizerNet, rnrmap: RNRMap, angles: int | None = None,
                  turns: int = TURNS, channels_last: bool = True, query_precision: str = "auto") -> None:
         self.encoder = encoder
-        # a copy with its weights channels-last: the CPU's convolutions run faster on it (the tracking step
-        # 1.2-1.4x, benchmarks/bench_localize.py), F_q's in bfloat16 where that is faster (precision.py);
-        # the caller's net (training's, say) stays as it was
+        # copies with their weights channels-last: the CPU's convolutions run faster on them (the tracking step
+        # 1.2-1.4x, benchmarks/bench_localize.py), the query's networks (F_enc on the frame, F_q) in bfloat16
+        # where that is faster (precision.py); the caller's networks (training's, the map's) stay as they were
         self.net = net
+        self.query_encoder = encoder.encoder if encoder is not None else None  # None: heatmaps of given queries only
         self.query_dtype = query_dtype(query_precision)
         self.query_precision = dtype_name(self.query_dtype)  # as metrics.json names it
         if channels_last or self.query_dtype != torch.float32:
@@ -41,6 +42,11 @@ class CorrelationLocalizer:
             if channels_last:
                 self.net.to(memory_format=torch.channels_last)
             self.net.f_q.to(self.query_dtype)
+            if encoder is not None:
+                self.query_encoder = copy.deepcopy(encoder.encoder).requires_grad_(False).to(self.query_dtype)
+                if channels_last:
+                    self.query_encoder.to(memory_format=torch.channels_last)
+        self._query_layout = torch.channels_last if channels_last else torch.contiguous_format
         self.map = rnrmap
         self.frame = rnrmap.frame
         self.R = angles or net.config.angles
@@ -61,11 +67,11 @@ class CorrelationLocalizer:
     def encode(self, rgb: torch.Tensor, depth: torch.Tensor, K: torch.Tensor, T_world_camera: np.ndarray
                ) -> tuple[torch.Tensor, torch.Tensor]:
         """The query map of one standardised frame (only its height, roll and pitch are taken from T)."""
-        return query_map(self.encoder, rgb, depth, K, T_world_camera, self.q)
+        return query_map(self.query_encoder, rgb, depth, K, T_world_camera, self.q)
 
     def codes(self, rgb: torch.Tensor, depth: torch.Tensor, K: torch.Tensor, T_world_camera: np.ndarray) -> FrameCodes:
         """One frame's codes before binning, kept by the filter's query history (query_history.py)."""
-        return frame_codes(self.encoder, rgb, depth, K, T_world_camera)
+        return frame_codes(self.query_encoder, rgb, depth, K, T_world_camera)
 
     def combine(self, codes: list[FrameCodes], placed: np.ndarray) -> tuple[torch.Tensor, torch.Tensor]:
         """The query map of several frames' codes, each at its planar pose in the first one's egocentric
@@ -115,9 +121,14 @@ class CorrelationLocalizer:
         # eq. 7 on the residues only: a grid turned k quarter turns more is the same grid's rot90 (about the
         # query's centre point, as rotate_map turns it), a quarter of grid_sample's cost
         M_b, N_b = rotated_queries(*query, self.angles[torch.from_numpy(bases)])
-        M_r = torch.cat([torch.rot90(M_b, k, dims=(-2, -1)) for k in range(4)])
-        N_r = torch.cat([torch.rot90(N_b, k, dims=(-2, -1)) for k in range(4)])
-        qf = self.net.query_features(M_r, N_r)
+        x_b, seen_b = map_input(M_b, N_b).to(self.query_dtype), observed(N_b)
+        n = len(bases)  # F_q's input, the four turns written straight into the layout of its weights (no concatenation)
+        x = torch.empty((4 * n,) + x_b.shape[1:], dtype=x_b.dtype, memory_format=self._query_layout)
+        seen = seen_b.new_empty((4 * n,) + seen_b.shape[1:])
+        for k in range(4):
+            x[k * n:(k + 1) * n] = torch.rot90(x_b, k, dims=(-2, -1))
+            seen[k * n:(k + 1) * n] = torch.rot90(seen_b, k, dims=(-2, -1))
+        qf = self.net.query_features_of(x, seen)
         averaged = sum(torch.rot90(q, -k, dims=(-2, -1)) for k, q in enumerate(qf.chunk(4))) / 4
         if len(bins) == len(bases) and np.array_equal(bins, bases):  # bins within one quarter, in order
             return averaged

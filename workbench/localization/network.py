@@ -101,6 +101,11 @@ class LocalizerNet(nn.Module):
         # its outputs cast back before they are averaged
         return turn_averaged(lambda t: self.f_q(t).to(M_r.dtype), x, turns) * observed(N_r).to(M_r.dtype)[:, None]
 
+    def query_features_of(self, x: torch.Tensor, seen: torch.Tensor) -> torch.Tensor:
+        """F_q on inputs already assembled (map_input, in F_q's dtype) -> float32 features, zero where `seen`
+        (A, q, q) is False: what query_features does with turns=1, for the localizer's own layout."""
+        return self.f_q(x).float() * seen.float()[:, None]
+
     def logits(self, scores: torch.Tensor, turns: int = 1) -> torch.Tensor:
         """F_E: correlation scores (A, u, v) -> heatmap logits (A, u, v), a few headings at a time: the same
         numbers, 3x faster on a whole 128-cell map (its 8-channel activations then stay in cache)."""

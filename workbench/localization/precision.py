@@ -1,7 +1,7 @@
-"""The float format F_q runs in while localizing. F_q on a step's 36 rotated queries is most of a tracking
-step; in bfloat16 it takes half the time where the CPU multiplies bfloat16 natively (AVX512-BF16 or AMX),
-and the heatmap's logits move by a few hundredths (docs/localization.md, "bfloat16 queries"). Elsewhere
-oneDNN emulates bfloat16 slower than float32, so `auto` keeps float32 there."""
+"""The float format the query's networks (F_q, and the encoder on the frame) run in while localizing. F_q on a
+step's 36 rotated queries is most of a tracking step; in bfloat16 it takes half the time where the CPU multiplies
+bfloat16 natively (AVX512-BF16 or AMX), and the heatmap's logits move by a few hundredths (docs/localization.md,
+"bfloat16 queries"). Elsewhere oneDNN emulates bfloat16 slower than float32, so `auto` keeps float32 there."""
 
 from __future__ import annotations
 

@@ -11,6 +11,7 @@ import numpy as np
 import torch
 
 from workbench.rnrmap.config import GridConfig
+from workbench.rnrmap.encoder import Encoder
 from workbench.rnrmap.model import RNRMapModel
 from workbench.rnrmap.registration import MapFrame, fuse, normalized, register, rotate_map
 from workbench.localization.pose2d import egocentric
@@ -38,12 +39,13 @@ class FrameCodes:
 
 
 @torch.no_grad()
-def frame_codes(model: RNRMapModel, rgb: torch.Tensor, depth: torch.Tensor, K: torch.Tensor,
+def frame_codes(model: RNRMapModel | Encoder, rgb: torch.Tensor, depth: torch.Tensor, K: torch.Tensor,
                 T_world_camera: np.ndarray) -> FrameCodes:
-    """One standardised frame (rgb (1, 3, H, W), depth (1, H, W), K (1, 3, 3)) through the encoder; only
-    T's height, roll and pitch are used (the gravity alignment)."""
+    """One standardised frame (rgb (1, 3, H, W), depth (1, H, W), K (1, 3, 3)) through the encoder (a model's,
+    or an encoder alone: the localizer's copy); only T's height, roll and pitch are used (the gravity alignment)."""
     T = torch.from_numpy(egocentric(np.asarray(T_world_camera, float)))[None].float()
-    return FrameCodes(*model.encoder(rgb, depth, K, T))
+    encoder = model.encoder if isinstance(model, RNRMapModel) else model
+    return FrameCodes(*encoder(rgb, depth, K, T))
 
 
 @torch.no_grad()
@@ -65,7 +67,7 @@ def binned_query(codes: list[FrameCodes], placed: np.ndarray, cell_m: float, cel
     return normalized(S, N), N
 
 
-def query_map(model: RNRMapModel, rgb: torch.Tensor, depth: torch.Tensor, K: torch.Tensor,
+def query_map(model: RNRMapModel | Encoder, rgb: torch.Tensor, depth: torch.Tensor, K: torch.Tensor,
               T_world_camera: np.ndarray, cells: int = QUERY_CELLS) -> tuple[torch.Tensor, torch.Tensor]:
     """M_q (D, cells, cells), N_q (cells, cells) of one standardised frame at the grid's centre heading along +x."""
     return binned_query([frame_codes(model, rgb, depth, K, T_world_camera)], np.zeros((1, 3)),

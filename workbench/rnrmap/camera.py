@@ -79,8 +79,17 @@ def backproject(depth_m: torch.Tensor, K: torch.Tensor, T_world_camera: torch.Te
     return origin[:, None, None, :] + dirs * depth_m[..., None]
 
 
-def positional_encoding(q: torch.Tensor, bands: int) -> torch.Tensor:
-    """gamma(q) of eq. 5: (..., 3) -> (..., 6 * bands) = [sin(2^k q), cos(2^k q)] for k < bands."""
-    freqs = 2.0 ** torch.arange(bands, device=q.device, dtype=q.dtype)
-    x = q[..., None, :] * freqs[:, None]  # (..., L, 3)
-    return torch.cat([torch.sin(x), torch.cos(x)], dim=-1).flatten(-2)
+def positional_encoding(q: torch.Tensor, bands: int, out: torch.Tensor | None = None, dim: int = -1) -> torch.Tensor:
+    """gamma(q) of eq. 5 along `dim`: 3 -> 6 * bands entries, [sin(2^k q), cos(2^k q)] for k < bands, written into
+    `out` when given. With dim=1 on (B, 3, H, W) points, whole planes at a time (the encoder: no 3-wide pieces)."""
+    dim = dim % q.dim()
+    shape = (1,) * dim + (bands, 1) + (1,) * (q.dim() - dim - 1)
+    freqs = 2.0 ** torch.arange(bands, device=q.device, dtype=q.dtype).view(shape)
+    x = q.unsqueeze(dim) * freqs  # (..., L, 3, ...)
+    if out is None or (q.requires_grad and torch.is_grad_enabled()):  # sin(out=) has no gradient (`optim`'s pose)
+        enc = torch.stack([torch.sin(x), torch.cos(x)], dim + 1).flatten(dim, dim + 2)
+        return enc if out is None else out.copy_(enc)
+    parts = out.unflatten(dim, (bands, 2, 3))
+    torch.sin(x, out=parts.select(dim + 1, 0))
+    torch.cos(x, out=parts.select(dim + 1, 1))
+    return out
