@@ -51,7 +51,7 @@ class TableConfig:
     progress: bool = False
     batch: BatchConfig = field(default_factory=BatchConfig)  # serial, local workers or Ray
     tracking: bool = False  # also the filters from the true first pose (rows "<method>-from-truth")
-    query_precision: str = "auto"  # F_q's float format (workbench/localization/precision.py)
+    query_precision: str = "auto"  # the query networks' float format (workbench/localization/precision.py)
 
 
 def _pairs(config: TableConfig) -> list[tuple[str, Path, Path]]:

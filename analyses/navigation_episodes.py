@@ -103,7 +103,7 @@ class NavigateConfig:
     start: str = "heatmap"  # "views": the tracker starts where the first image is found among the map's keyframes
     # (the heatmap's global start where none matches; beside the paper)
     query_frames: int = HistoryConfig.frames  # rnrnav's filter: this frame and the ones kept before it (1: the paper's)
-    query_precision: str = "auto"  # F_q's float format (workbench/localization/precision.py)
+    query_precision: str = "auto"  # the query networks' float format (workbench/localization/precision.py)
 
 
 def viewpoints(world: World) -> list[tuple[str, tuple[float, float, float]]]:

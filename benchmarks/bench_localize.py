@@ -6,8 +6,8 @@ Input: the shipped 36-frame fr3_teddy sample, imported and mapped (shipped rnrma
 at run time. Timed, all in this process on the same frames:
 - the tracking step of rnrmap++-pf (encode the frame, bin it with the two kept before it, rotations, F_q,
   correlation in a window around the cloud, filter update); goal at most 34 ms median (the paper's GPU
-  figure); in turn with it, the same step with F_q in float32 (`--query-precision float32`; `auto` picks
-  bfloat16 where the CPU has it, since 2026-12-21) and with the networks' weights in the default
+  figure); in turn with it, the same step with the query's networks (F_q, the encoder on the frame) in float32
+  (`--query-precision float32`; `auto` picks bfloat16 where the CPU has it, since 2026-12-21) and with the networks' weights in the default
   layout instead of channels-last, in float32 (the code before commit 3c3223c); beside it the same step on a single-frame query map
   (`--query-frames 1`, the paper's), and the query map alone: one frame, three, and three each encoded again (what each step did before 2026-12-21); the
   step and the global search with the networks as trained (not averaged over quarter turns);
@@ -209,7 +209,7 @@ def main(argv: list[str] | None = None) -> int:
     print(f"rnrmap++-pf tracking step: {med:.1f} ms median, {results['step_ms_p95']:.1f} ms p95 "
           f"(goal <= {GOAL_MS:.0f} ms: {'PASS' if med <= GOAL_MS else 'BELOW'}); on single-frame query maps "
           f"{results['single_frame_step_ms_median']:.1f} ms")
-    print(f"F_q in {results['query_precision']}: tracking step {med:.1f} ms against {results['float32_step_ms_median']:.1f} "
+    print(f"query networks in {results['query_precision']}: tracking step {med:.1f} ms against {results['float32_step_ms_median']:.1f} "
           f"ms in float32 ({results['speedup_vs_float32']:.2f}x); against {results['contiguous_step_ms_median']:.1f} ms "
           f"in float32 with the weights in the default layout ({results['speedup_vs_contiguous']:.2f}x)")
     g = results["global_ms_median"]

@@ -7,8 +7,8 @@ shipped rnrmap++ and rnrmap encoders. Timed in this process, on the same episode
 and the same number of actions:
 - the localization of one step of `rnrnav` (encode the frame, correlation in the window around the cloud,
   filter update): goal at most 40 ms median on 2 cores (the paper: 39.4 ms on the real Jackal's laptop);
-- the same with F_q in float32 (`--query-precision float32`; `auto` picks bfloat16 where the CPU has it,
-  since 2026-12-21), with the localizer's weights in the default layout instead of channels-last, in float32
+- the same with the query's networks (F_q, the encoder) in float32 (`--query-precision float32`; `auto` picks
+  bfloat16 where the CPU has it, since 2026-12-21), with the localizer's weights in the default layout instead of channels-last, in float32
   (the code before commit 3c3223c), and with its networks as trained (not averaged over quarter turns);
 - the same for `rnrmap-optim` (the paper: 248 ms), reported as a ratio to rnrnav;
 - the rest of a step: rendering the simulated Kinect and planning (A* when it replans, the action otherwise);
@@ -168,7 +168,7 @@ def main() -> None:
     results["float32_over_rnrnav"] = results["rnrnav-float32"]["loc_ms_median"] / r["loc_ms_median"]
     results["contiguous_over_rnrnav"] = results["rnrnav-contiguous"]["loc_ms_median"] / r["loc_ms_median"]
     results["query_precision"] = dtype_name(query_dtype("auto"))
-    print(f"F_q float32 / {results['query_precision']}: {results['float32_over_rnrnav']:.2f}x; default layout in "
+    print(f"query networks float32 / {results['query_precision']}: {results['float32_over_rnrnav']:.2f}x; default layout in "
           f"float32 / ours: {results['contiguous_over_rnrnav']:.2f}x")
     print(f"rnrmap-optim / rnrnav: {results['optim_over_rnrnav']:.1f}x; goal for rnrnav: {GOAL_MS} ms "
           f"({'met' if r['loc_ms_median'] <= GOAL_MS else 'not met'})")

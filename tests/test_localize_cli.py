@@ -80,7 +80,7 @@ def test_bfloat16_queries_find_the_float32_heatmap_s_best_placements_on_real_fra
     assert encoder.encoder.net[0].weight.dtype == torch.float32 and exact.query_encoder.net[0].weight.dtype == torch.float32
     for obs in replay.observations[::40]:
         query, query_fast = (loc.encode(obs.rgb, obs.depth, obs.K, obs.T) for loc in (exact, fast))
-        assert query_fast[0].dtype == torch.float32
+        assert query_fast[0].dtype == torch.float32 and not torch.equal(query_fast[0], query[0])  # its own encoder
         H, H_fast = exact.global_heatmap(query).logits, fast.global_heatmap(query_fast).logits
         assert H_fast.dtype == torch.float32
         spread = H.max() - H.median()  # a wrong network errs by about this

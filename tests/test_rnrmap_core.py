@@ -133,8 +133,20 @@ def test_the_encoder_reads_colour_depth_and_gamma_of_each_pixel_s_point_in_the_t
     x = enc.inputs(rgb, depth, K, T)
     assert x.shape == (2, 4 + 18, 6, 7) and torch.equal(x, expected)
     assert (x[0, 4:, :2] == 0).all() and (x[0, 4:, 2:] != 0).any()
-    grad = q.clone().requires_grad_()  # `optim` differentiates through gamma(q): same numbers on that path
-    assert torch.equal(positional_encoding(grad, 3), positional_encoding(q.permute(0, 3, 1, 2), 3, dim=1).permute(0, 2, 3, 1))
+    plain = Encoder(ModelConfig.for_variant("rnrmap", encoder_width=8, latent_dim=4))  # no gamma(q): colour and depth
+    assert torch.equal(plain.inputs(rgb, depth, K, T), expected[:, :4])
+    # gradients reach the pose and the colour through the written planes, as through the formula
+    T_grad, rgb_grad = T.clone().requires_grad_(), rgb.clone().requires_grad_()
+    weights = torch.randn(2, 22, 6, 7)
+    (enc.inputs(rgb_grad, depth, K, T_grad) * weights).sum().backward()
+    q_ref = backproject(depth, K, T_ref := T.clone().requires_grad_())
+    rgb_ref = rgb.clone().requires_grad_()
+    pe_ref = [f(2.0 ** k * q_ref) for k in range(3) for f in (torch.sin, torch.cos)]
+    formula = torch.cat([rgb_ref.permute(0, 2, 3, 1), depth[..., None] / DEPTH_SCALE_M,
+                         torch.cat(pe_ref, -1) * (depth > 0)[..., None]], -1).permute(0, 3, 1, 2)
+    (formula * weights).sum().backward()
+    assert torch.allclose(T_grad.grad, T_ref.grad, rtol=1e-5, atol=1e-5) and T_grad.grad.abs().max() > 0
+    assert torch.equal(rgb_grad.grad, rgb_ref.grad)
 
 
 @pytest.mark.parametrize("variant", ["rnrmap", "weight", "pe", "rnrmap++"])

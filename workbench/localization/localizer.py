@@ -123,7 +123,7 @@ class CorrelationLocalizer:
         M_b, N_b = rotated_queries(*query, self.angles[torch.from_numpy(bases)])
         x_b, seen_b = map_input(M_b, N_b).to(self.query_dtype), observed(N_b)
         n = len(bases)  # F_q's input, the four turns written straight into the layout of its weights (no concatenation)
-        x = torch.empty((4 * n,) + x_b.shape[1:], dtype=x_b.dtype, memory_format=self._query_layout)
+        x = torch.empty((4 * n,) + x_b.shape[1:], dtype=x_b.dtype, device=x_b.device, memory_format=self._query_layout)
         seen = seen_b.new_empty((4 * n,) + seen_b.shape[1:])
         for k in range(4):
             x[k * n:(k + 1) * n] = torch.rot90(x_b, k, dims=(-2, -1))

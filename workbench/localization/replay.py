@@ -71,7 +71,7 @@ class LocalizeConfig:
     recovery: str = "inject"  # the filters' answer to a better match elsewhere (FilterConfig.recovery)
     depth_weight: float = 0.0  # the filters' depth-scan term beside the heatmap (FilterConfig.depth_weight)
     query_frames: int = HistoryConfig.frames  # the filters' query map: this frame and the ones kept before it
-    query_precision: str = "auto"  # F_q's float format (precision.py): bfloat16 where the CPU has it natively
+    query_precision: str = "auto"  # the query networks' float format (precision.py): bfloat16 where the CPU has it natively
 
 
 @dataclass

@@ -86,7 +86,7 @@ def positional_encoding(q: torch.Tensor, bands: int, out: torch.Tensor | None = 
     shape = (1,) * dim + (bands, 1) + (1,) * (q.dim() - dim - 1)
     freqs = 2.0 ** torch.arange(bands, device=q.device, dtype=q.dtype).view(shape)
     x = q.unsqueeze(dim) * freqs  # (..., L, 3, ...)
-    if out is None or (q.requires_grad and torch.is_grad_enabled()):  # sin(out=) has no gradient (`optim`'s pose)
+    if out is None or (torch.is_grad_enabled() and (q.requires_grad or out.requires_grad)):  # sin(out=) has no gradient
         enc = torch.stack([torch.sin(x), torch.cos(x)], dim + 1).flatten(dim, dim + 2)
         return enc if out is None else out.copy_(enc)
     parts = out.unflatten(dim, (bands, 2, 3))

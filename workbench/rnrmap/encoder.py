@@ -33,7 +33,7 @@ class Encoder(nn.Module):
         gamma(q) on whole planes, not concatenated from 3-wide pieces: the whole call 1.25-1.36x faster here."""
         B, H, W = depth_m.shape
         L = self.config.pe_bands if self.config.positional_encoding else 0
-        x = rgb.new_empty(B, 4 + 6 * L, H, W)
+        x = rgb.new_empty(B, 4 + 6 * L, H, W, dtype=torch.promote_types(rgb.dtype, depth_m.dtype))
         x[:, :3] = rgb
         x[:, 3] = depth_m / DEPTH_SCALE_M
         if L:
@@ -48,7 +48,8 @@ class Encoder(nn.Module):
         latents (B, D, h, w) unit-norm, weights beta (B, h, w) (sum 1 over valid pixels, or 1 each
         without weighting), world points (B, h, w, 3) and valid mask (B, h, w), at half resolution."""
         out = self.net(self.inputs(rgb, depth_m, K, T_world_camera))
-        out = out.to(rgb.dtype)  # a bfloat16 copy's (the localizer's queries, precision.py) back to float32
+        # a bfloat16 copy's (the localizer's queries, precision.py) back to the inputs' float format
+        out = out.to(torch.promote_types(rgb.dtype, depth_m.dtype))
         latents = F.normalize(out[:, :-1], dim=1)
         logits = out[:, -1]
         h, w = latents.shape[-2:]
