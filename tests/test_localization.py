@@ -557,3 +557,42 @@ def test_the_depth_term_keeps_the_filter_where_look_alike_heatmaps_would_pull_it
             errors[weight].append(np.hypot(*(est[:2] - pose[:2])))
     assert max(errors[0.0]) > 2.0  # taken away without it
     assert max(errors[20.0]) < 0.3
+
+
+def test_the_tracking_window_holds_every_particle_s_cells_and_heading_bins_and_no_more_headings():
+    """The window is F_q's cost while tracking: it must hold the cells and the two heading bins each particle
+    is read between (trilinear), for clouds of any spread and heading (across 0 too), and no wider in heading
+    than that: a cloud within 10 degrees of its heading is scored on 5 bins (20 of F_q's queries, not 28)."""
+    from workbench.localization.localizer import CorrelationLocalizer
+    from workbench.localization.methods import CorrelationFilter
+    from workbench.localization.network import LocalizerConfig, LocalizerNet
+    from workbench.rnrmap.mapfile import RNRMap
+
+    torch.manual_seed(1)
+    net = LocalizerNet(LocalizerConfig(latent_dim=4, feature_dim=4, widths=(4, 4, 4)))
+    rnrmap = RNRMap(torch.randn(4, 64, 64), torch.ones(64, 64), MapFrame(-8.0, -8.0, GridConfig(64, 64, 0.25)),
+                    np.zeros((4, 4), np.uint8), (0.0, 0.0), 0.25, {})
+    filt = CorrelationFilter(CorrelationLocalizer(None, net, rnrmap, query_precision="float32"), 200,
+                             np.random.default_rng(0))
+    query = (torch.randn(4, 32, 32), (torch.rand(32, 32) > 0.5).float())
+    rng = np.random.default_rng(3)
+    for trial in range(40):
+        spread = math.radians(rng.uniform(0.5, 60.0))
+        yaw = rng.uniform(-math.pi, math.pi) if trial % 4 else rng.choice([0.0, math.pi, -math.pi + 1e-3])
+        n = filt.pf.n
+        filt.pf.particles = np.column_stack([rng.uniform(-2.0, 1.0, n), rng.uniform(-1.0, 2.5, n),
+                                             wrap_angle(yaw + rng.uniform(-spread, spread, n))])
+        filt.pf.weights = np.full(n, 1.0 / n)
+        with torch.no_grad():
+            H, search = filt._heatmap(filt.pf, query)
+        assert search == "window"
+        A, su, sv = H.logits.shape
+        step = 2 * math.pi / H.R
+        fr = (np.mod(filt.pf.particles[:, 2], 2 * math.pi) / step - H.r0) % H.R
+        fu = (filt.pf.particles[:, 0] - H.frame.origin_x) / H.frame.grid.cell_m - H.u0
+        fv = (filt.pf.particles[:, 1] - H.frame.origin_y) / H.frame.grid.cell_m - H.v0
+        assert (np.floor(fr) >= 0).all() and (np.floor(fr) + 1 < A).all(), (trial, A, fr.min(), fr.max())
+        assert (fu >= 0).all() and (np.floor(fu) + 1 < su).all() and (fv >= 0).all() and (np.floor(fv) + 1 < sv).all()
+        assert np.isfinite(H.log_prob_at(filt.pf.particles)).all()
+        if filt.pf.spread()[3] <= math.radians(10):
+            assert A == 5, (trial, A)

@@ -143,7 +143,9 @@ class CorrelationFilter:
         g = self.loc.frame.grid
         if self.loc.window_cells(lo, hi) > GLOBAL_WINDOW_SHARE * g.size_u * g.size_v:
             return self.loc.global_heatmap(query), "global"
-        return self.loc.window_heatmap(query, lo, hi, yaw, yaw_dev + math.radians(10)), "window"
+        # headings: exactly the cloud's (each particle's two neighbouring bins); F_q's cost follows the bins, and a
+        # 10-degree margin beyond them scored the same on held-out apartments (docs/results/localization.md, session 22)
+        return self.loc.window_heatmap(query, lo, hi, yaw, yaw_dev), "window"
 
     def step(self, obs: Observation, d: np.ndarray) -> StepResult:
         cfg = self.cfg
