@@ -29,7 +29,6 @@ UNSEEN_PENALTY = 20.0  # logits of placements farther than that from any mapped 
 class CorrelationLocalizer:
     def __init__(self, encoder: RNRMapModel | None, net: LocalizerNet, rnrmap: RNRMap, angles: int | None = None,
                  turns: int = TURNS, channels_last: bool = True, query_precision: str = "auto") -> None:
-        self.encoder = encoder
         # copies with their weights channels-last: the CPU's convolutions run faster on them (the tracking step
         # 1.2-1.4x, benchmarks/bench_localize.py), the query's networks (F_enc on the frame, F_q) in bfloat16
         # where that is faster (precision.py); the caller's networks (training's, the map's) stay as they were
@@ -76,7 +75,7 @@ class CorrelationLocalizer:
     def combine(self, codes: list[FrameCodes], placed: np.ndarray) -> tuple[torch.Tensor, torch.Tensor]:
         """The query map of several frames' codes, each at its planar pose in the first one's egocentric
         grid (QueryHistory.frames)."""
-        return binned_query(codes, placed, self.encoder.config.grid.cell_m, self.q)
+        return binned_query(codes, placed, self.query_encoder.config.grid.cell_m, self.q)
 
     @torch.no_grad()
     def global_heatmap(self, query: tuple[torch.Tensor, torch.Tensor]) -> Heatmap:
