@@ -14,7 +14,8 @@ at run time. Timed, all in this process on the same frames:
 - the same step with the correlation done directly (a grouped conv2d of every heading over the whole map):
   goal ours at least 5x faster;
 - a locnerf step (the paper: 69x slower than RNR-Nav);
-- the tracking and the global (FFT) step on maps of 64, 128 and 256 cells a side (tracking should not grow);
+- the tracking and the global (FFT) step on maps of 64, 128 and 256 cells a side (tracking should not grow;
+  the three sizes' tracking steps timed in turn);
   the global step in overlap-save tiles (KeySpectrum) and F_E a few headings at a time, against one transform
   over the whole map, and against that with F_E on every heading at once (the code before 2026-12-21, but
   for its channels summed through an R x C stack of spectra, which cost more still).
@@ -177,10 +178,16 @@ def main(argv: list[str] | None = None) -> int:
     results["global_ms_median"] = timed_turns(encoder, net, rnrmap, replay)
     sizes = {}
     fe_cells = network.F_E_CELLS
-    for cells in (64, 128, 256):
-        m = resized(rnrmap, cells)
-        loc = CorrelationLocalizer(encoder, net, m)
-        track = time_steps(CorrelationFilter(loc, n_p, rng), replay, args.frames)
+    size_locs = {cells: CorrelationLocalizer(encoder, net, resized(rnrmap, cells)) for cells in (64, 128, 256)}
+    # the tracking steps of the three sizes in turn, three rounds: run one size after another, the machine's
+    # drift over the minutes between them read as growth with the map (37 / 42 / 46 ms in session 22, against
+    # 31 / 30 / 30 interleaved on the same code)
+    tracks: dict[int, list[float]] = {cells: [] for cells in size_locs}
+    for _ in range(3):
+        for cells, loc in size_locs.items():
+            tracks[cells] += time_steps(CorrelationFilter(loc, n_p, rng), replay, args.frames)
+    for cells, loc in size_locs.items():
+        track = tracks[cells]
         query = loc.encode(replay.observations[1].rgb, replay.observations[1].depth, replay.observations[1].K,
                            replay.observations[1].T)
         # the baselines, timed in turn with ours so that the machine's drift falls on all three alike: one
